@@ -1,0 +1,65 @@
+"""Locating and loading the package's configuration files (``config/*.yaml``).
+
+The files are installed to ``share/ur5e_impulse_twin/config`` (ament_python and
+pip alike); in a source checkout or editable install they sit next to the
+package. YAML is read with ``yaml.safe_load`` only: no object construction.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import ModelError
+
+PACKAGE = "ur5e_impulse_twin"
+ENV_CONFIG_DIR = "UR5E_TWIN_CONFIG_DIR"
+
+
+def config_dir() -> Path:
+    """The directory holding the package's ``config/*.yaml`` files.
+
+    Order: ``$UR5E_TWIN_CONFIG_DIR``; the source tree next to the package; an
+    installed ``share/ur5e_impulse_twin/config`` above the package (colcon
+    install or pip prefix).
+    """
+    override = os.environ.get(ENV_CONFIG_DIR)
+    if override:
+        return Path(override)
+    here = Path(__file__).resolve().parent.parent  # .../ur5e_impulse_twin
+    source = here.parent / "config"
+    if (source / "ur5e.yaml").is_file():
+        return source
+    for parent in here.parents:
+        candidate = parent / "share" / PACKAGE / "config"
+        if (candidate / "ur5e.yaml").is_file():
+            return candidate
+    raise ModelError(
+        f"cannot find the {PACKAGE} config directory (looked next to {here} and in share/{PACKAGE}/config "
+        f"above it); set {ENV_CONFIG_DIR}"
+    )
+
+
+def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read a YAML mapping with ``safe_load``; raise ModelError naming the file if it is not one."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ModelError(f"cannot read {p}: {exc.strerror or exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ModelError(f"{p} is not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ModelError(f"{p} must hold a YAML mapping at top level (got {type(data).__name__})")
+    return data
+
+
+def load_config(name: str) -> dict[str, Any]:
+    """Load ``config/<name>`` (``name`` with or without ``.yaml``) from :func:`config_dir`."""
+    filename = name if name.endswith((".yaml", ".yml")) else f"{name}.yaml"
+    return load_yaml(config_dir() / filename)
