@@ -188,10 +188,16 @@ def test_impulse_directions() -> None:
     assert np.allclose(n_v, [0, -1, 0]) and abs(n_v @ n_w) < 1e-12
     n_v, _ = impulse_directions("milling", axis, (1.0, 0.0, 0.3))
     assert np.allclose(n_v, [1, 0, 0])
-    with pytest.raises(ModelError, match="tool axis"):
+    with pytest.raises(ModelError, match="deg off it"):
         impulse_directions("drilling", axis, (1.0, 0.0, 0.0))
-    with pytest.raises(ModelError, match="along the tool axis"):
+    with pytest.raises(ModelError, match="deg off it"):  # feeding away from the part
+        impulse_directions("drilling", axis, (0.0, 0.0, 1.0))
+    n_v, _ = impulse_directions("drilling", axis, (0.001, 0.0, -1.0))  # within 1 deg: the axis
+    assert np.allclose(n_v, axis)
+    with pytest.raises(ModelError, match="within 10 deg"):
         impulse_directions("milling", axis, (0.0, 0.0, 2.0))
+    with pytest.raises(ModelError, match="within 10 deg"):
+        impulse_directions("milling", axis, (0.1, 0.0, 1.0))
 
 
 def test_robot_term_is_the_projection_of_the_mobility(model: UR5eModel) -> None:

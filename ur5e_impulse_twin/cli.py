@@ -11,6 +11,7 @@ import argparse
 import csv
 import json
 import math
+import re
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -37,7 +38,14 @@ class UsageError(Exception):
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with errors as one line (no usage dump) and exit code 2."""
+    """argparse with errors as one line (no usage dump) and exit code 2.
+
+    Negative numbers in any float notation (``-1e-5``, ``-.5``) are values, not options.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?$|^-inf$")
 
     def error(self, message: str) -> NoReturn:
         raise UsageError(f"{self.prog}: {message}")
@@ -328,9 +336,12 @@ def _impulse_prediction(args: argparse.Namespace) -> ImpulsePrediction:
 def cmd_impulse(args: argparse.Namespace) -> int:
     result = _impulse_prediction(args).to_dict()
     if result["near_singular"]:
+        w = result["manipulability"]
+        print(f"{PROG} impulse: warning: near-singular configuration (manipulability {w:.3g})", file=sys.stderr)
+    if result["singular"]:
         print(
-            f"{PROG} impulse: warning: near-singular configuration (manipulability {result['manipulability']:.3g})"
-            + ("; the impulse system is singular, no impulse" if result["singular"] else ""),
+            f"{PROG} impulse: warning: the impulse system is singular (the robot cannot yield to a fixed "
+            "environment along n_v / about n_omega): no impulse",
             file=sys.stderr,
         )
 
@@ -546,8 +557,8 @@ def _read_table(path: str) -> dict[str, list[float]]:
             rows = list(csv.DictReader(fh))
     except OSError as exc:
         raise UsageError(f"{PROG} optimize: cannot read --table {path}: {exc.strerror or exc}") from None
-    except csv.Error as exc:
-        raise UsageError(f"{PROG} optimize: --table {path} is not CSV: {exc}") from None
+    except (csv.Error, UnicodeDecodeError) as exc:
+        raise UsageError(f"{PROG} optimize: --table {path} is not a UTF-8 CSV file: {exc}") from None
     if not rows:
         raise UsageError(f"{PROG} optimize: --table {path} has no rows")
     cols: dict[str, list[float]] = {}
@@ -575,7 +586,13 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         cols = _read_table(args.table)
         feeds = [f * scale for f in cols["feed"]]
         masses, inertias = cols["effective_mass"], cols["effective_inertia"]
-        times, forces, torques = cols.get("time"), cols.get("force"), cols.get("torque")
+        given = {"time": args.times, "force": args.forces, "torque": args.torques}
+        for name, flag in (("time", "--times"), ("force", "--forces"), ("torque", "--torques")):
+            if name in cols and given[name] is not None:
+                raise UsageError(f"{PROG} optimize: {flag} and the --table column {name!r} both give {name}s")
+        times = cols.get("time", args.times)
+        forces = cols.get("force", args.forces)
+        torques = cols.get("torque", args.torques)
     else:
         if args.feeds is None or args.effective_mass is None or args.effective_inertia is None:
             raise UsageError(f"{PROG} optimize: give --feeds, --effective-mass and --effective-inertia, or --table")
@@ -702,7 +719,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(str(exc), file=sys.stderr)
         return EXIT_USAGE
     if args.command is None:
-        parser.print_help(sys.stderr)
+        print(f"{PROG}: a command is required: {', '.join(COMMANDS)} (see {PROG} --help)", file=sys.stderr)
         return EXIT_USAGE
     try:
         return COMMANDS[args.command](args)

@@ -21,16 +21,21 @@ from matplotlib import cm
 from matplotlib.colors import Normalize
 from matplotlib.ticker import ScalarFormatter
 
+from .core.errors import OutputError
 from .core.impulse import BeltedEllipsoid
 from .core.workspace import WorkspaceMap
 
 
 def _save(fig: Any, path: str | os.PathLike[str]) -> Path:
+    """Write ``fig`` as PNG at exactly ``path`` (parent folders created); OutputError if impossible."""
     out = Path(path)
-    if out.parent and not out.parent.exists():
+    try:
         out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+        fig.savefig(out, format="png", dpi=110, bbox_inches="tight")
+    except (OSError, ValueError) as exc:
+        raise OutputError(f"cannot write the PNG {out}: {getattr(exc, 'strerror', None) or exc}") from None
+    finally:
+        plt.close(fig)
     return out
 
 

@@ -14,5 +14,9 @@ class ModelError(TwinError, ValueError):
     """
 
 
+class OutputError(TwinError):
+    """A result (figure, report, file) could not be written where asked."""
+
+
 class SingularConfigurationError(ModelError):
     """The robot is (numerically) at a singular configuration for the asked quantity."""

@@ -27,6 +27,12 @@ from .validate import finite, non_negative, positive, positive_or_inf, unit_vect
 
 Array = NDArray[np.float64]
 
+# A drilling feed direction may deviate this much from the tool axis (it is then taken
+# as the axis); a milling feed must be at least this far from the axis (its component
+# perpendicular to the axis is used).
+DRILL_AXIS_TOLERANCE_DEG = 1.0
+MILL_MIN_ANGLE_DEG = 10.0
+
 # A 2x2 impulse system whose condition number exceeds this is treated as singular:
 # its solution would be dominated by rounding, not by the robot or the workpiece.
 MAX_CONDITION = 1e12
@@ -47,19 +53,20 @@ def impulse_directions(
         if feed_direction is None:
             return n_w.copy(), n_w
         n_v = unit_vector("feed direction", feed_direction)
-        if abs(float(n_v @ n_w)) < 1.0 - 1e-6:
+        angle = math.degrees(math.acos(max(-1.0, min(1.0, float(n_v @ n_w)))))
+        if angle > DRILL_AXIS_TOLERANCE_DEG:
             raise ModelError(
-                f"drilling feeds along the tool axis {np.round(n_w, 6).tolist()}; "
-                f"feed direction {np.round(n_v, 6).tolist()} is not along it"
+                f"drilling feeds along the tool axis {np.round(n_w, 4).tolist()} (into the part); "
+                f"feed direction {np.round(n_v, 4).tolist()} is {angle:.2f} deg off it"
             )
-        return n_v, n_w
+        return n_w.copy(), n_w
     raw = np.array([0.0, -1.0, 0.0]) if feed_direction is None else unit_vector("feed direction", feed_direction)
     perp = raw - float(raw @ n_w) * n_w
     norm = float(np.linalg.norm(perp))
-    if norm < 1e-6:
+    if norm < math.sin(math.radians(MILL_MIN_ANGLE_DEG)):
         raise ModelError(
-            f"milling feeds perpendicular to the tool axis; feed direction {np.round(raw, 6).tolist()} "
-            "is along the tool axis"
+            f"milling feeds perpendicular to the tool axis {np.round(n_w, 4).tolist()}; feed direction "
+            f"{np.round(raw, 4).tolist()} is within {MILL_MIN_ANGLE_DEG:g} deg of it"
         )
     return perp / norm, n_w
 

@@ -78,7 +78,7 @@ class ImpulsePrediction:
             "tcp_rotation": st.tcp_rotation.tolist(),
             "mobility": mobility.tolist(),
             "manipulability": st.manipulability,
-            "near_singular": bool(st.near_singular or sol is None),
+            "near_singular": bool(st.near_singular),
             "singular": sol is None,
             "n_v": self.n_v.tolist(),
             "n_omega": self.n_omega.tolist(),
