@@ -10,7 +10,7 @@ export MPLBACKEND := Agg
 
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint typecheck pytest colcon bench clean
+.PHONY: setup demo test lint typecheck pytest colcon bench bags clean
 
 setup: $(STAMP)
 
@@ -38,6 +38,10 @@ colcon: setup
 	bash test/colcon_check.sh $(BIN)
 
 test: lint typecheck pytest colcon
+
+# Regenerate the bundled bag set (fixed seeds: the same bags every time).
+bags: setup
+	$(BIN)/ur5e-twin bag bundle bags
 
 bench: setup
 	@ls bench/*.py >/dev/null 2>&1 || { echo "no benchmarks yet"; exit 0; }

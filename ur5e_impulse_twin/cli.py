@@ -219,6 +219,54 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tool-config", metavar="YAML", help="tool set-up file")
     _add_json(p)
 
+    bag = sub.add_parser("bag", help="machining runs as rosbag2 bags: make, info, bundle")
+    bag_sub = bag.add_subparsers(dest="bag_command", metavar="BAG_COMMAND", parser_class=_Parser)
+    p = bag_sub.add_parser("make", help="synthesize one run (UR5e + FT sensor) into a rosbag2 MCAP bag")
+    p.add_argument("out", metavar="BAG", help="the bag directory to write")
+    _add_process(p)
+    p.add_argument("--material", default="ABS", help="workpiece material in config/materials.yaml (ABS)")
+    p.add_argument("--thickness", type=_positive, metavar="M", help="plate thickness [m] (drilling depth)")
+    p.add_argument("--cut-length", type=_positive, metavar="M", help="milling: length of the cut [m]")
+    p.add_argument("--robot", default="free", help="free: the UR5e feeds (default) | rigid: a feed table does")
+    p.add_argument(
+        "--pose", nargs=3, type=_finite, metavar=("X", "Y", "Z"), help="where the tool meets the part [m], base_link"
+    )
+    p.add_argument("--rate", type=_positive, default=500.0, help="FT sample rate [Hz]: 500 (UR driver) or 1000")
+    p.add_argument("--noise", type=_non_negative, default=1.0, help="sensor noise scale (0: ideal, 1: RFT76)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing bag")
+    _add_tool(p)
+    _add_json(p)
+    p = bag_sub.add_parser("info", help="what a bag holds: topics, counts actually readable, run facts")
+    p.add_argument("bag", metavar="BAG", help="a rosbag2 directory (or its metadata.yaml)")
+    _add_json(p)
+    p = bag_sub.add_parser("bundle", help="regenerate the bundled set (bags/): calibration + validation runs")
+    p.add_argument("out", metavar="DIR", nargs="?", default="bags", help="folder (default bags)")
+    _add_json(p)
+
+    p = sub.add_parser("analyze", help="M*, I*, trends, optimal feed and validation from machining bags")
+    p.add_argument("bags", nargs="+", metavar="BAG", help="rosbag2 bags of machining runs")
+    p.add_argument("--report", metavar="DIR", help="write PNGs and index.html into DIR")
+    p.add_argument("--beta", nargs="+", type=_non_negative, default=[0.5, 1.0, 2.0], help="betas of eq 24")
+    p.add_argument("--jobs", type=int, help="parallel processes (default: the number of cores)")
+    g = p.add_argument_group("run facts for bags recorded without them (ros2 bag record of a real cell)")
+    g.add_argument("--facts", metavar="YAML", help="facts file: task, rpm, teeth, diameter, robot, feed_rate, ...")
+    g.add_argument("--task", help="drilling | milling")
+    g.add_argument("--rpm", type=_positive, help="spindle speed [rpm]")
+    g.add_argument("--teeth", type=_teeth, help="teeth of the tool")
+    g.add_argument("--diameter", type=_positive, metavar="M", help="tool diameter [m]")
+    g.add_argument("--chip-radius", type=_positive, metavar="M", help="chip radius [m]")
+    g.add_argument("--robot", help="free (the UR5e fed) | rigid (a feed mechanism did; give --feed)")
+    g.add_argument("--feed", type=_positive, help="feed of a rigid-robot run [m/s or --feed-unit]")
+    g.add_argument("--feed-unit", choices=("m/s", "mm/s"), default="m/s", help="unit of --feed")
+    g.add_argument("--thickness", type=_positive, metavar="M", help="plate thickness / cut length of the job [m]")
+    g.add_argument("--material", help="workpiece material (grouping label)")
+    g.add_argument("--tool-mass", type=_non_negative, metavar="KG", help="payload mass [kg]")
+    g.add_argument("--tool-com", nargs=3, type=_finite, metavar=("X", "Y", "Z"), help="payload CoM in tool0 [m]")
+    g.add_argument("--tool-inertia", nargs=3, type=_non_negative, metavar=("IXX", "IYY", "IZZ"), help="[kg m^2]")
+    g.add_argument("--tcp", nargs=3, type=_finite, metavar=("X", "Y", "Z"), help="TCP offset from tool0 [m]")
+    _add_json(p)
+
     p = sub.add_parser("demo", help="a short tour of the model on the default UR5e + drill")
     p.add_argument("--out", default="out/demo", metavar="DIR", help="where to write the PNGs (default out/demo)")
     _add_json(p)
@@ -692,6 +740,230 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bag(args: argparse.Namespace) -> int:
+    if args.bag_command is None:
+        raise UsageError(f"{PROG} bag: a command is required: make, info, bundle")
+    return {"make": _bag_make, "info": _bag_info, "bundle": _bag_bundle}[args.bag_command](args)
+
+
+def _bag_make(args: argparse.Namespace) -> int:
+    from .bag.writer import write_run_bag
+    from .core.synth import SensorModel, default_spec, synthesize_run
+
+    args.command = "bag make"
+    setup = _setup(args)
+    process = _process(args, setup)
+    if args.robot not in ("free", "rigid"):
+        raise UsageError(f"{PROG} bag make: --robot must be free or rigid, got {args.robot!r}")
+    overrides: dict[str, Any] = {
+        "cutter": process.cutter,
+        "rpm": process.rpm,
+        "feed_rate": process.feed_rate,
+        "payload": _payload(args, setup),
+        "material": args.material,
+        "robot": args.robot,
+        "seed": args.seed,
+        "sensor": SensorModel(rate=args.rate).scaled(args.noise),
+    }
+    if process.feed_rate <= 0.0:
+        raise UsageError(f"{PROG} bag make: --feed must be > 0 for a machining run")
+    for key, value in (("thickness", args.thickness), ("cut_length", args.cut_length)):
+        if value is not None:
+            overrides[key] = value
+    if args.pose is not None:
+        overrides["surface_point"] = tuple(args.pose)
+    if args.feed_direction is not None:
+        overrides["feed_direction"] = tuple(args.feed_direction)
+    spec = default_spec(args.task, **overrides)
+    run = synthesize_run(spec)
+    path = write_run_bag(run, args.out, overwrite=args.overwrite)
+    result = {"bag": str(path), "messages": int(run.joint_stamp.size + run.wrench_stamp.size), "run": run.facts()}
+
+    def render(r: dict[str, Any]) -> str:
+        f = r["run"]
+        gt = f["ground_truth"]
+        return (
+            f"wrote {r['bag']}: {r['messages']} messages, {f['task']} at {f['rpm']:g} rpm, "
+            f"{f['feed_rate'] * 1000:g} mm/s, robot {f['robot']}\n"
+            f"  ground truth M* = {gt['effective_mass']:.5g} kg, I* = {gt['effective_inertia']:.5g} kg m^2"
+        )
+
+    _emit(result, args.json, render)
+    return 0
+
+
+def _bag_info(args: argparse.Namespace) -> int:
+    from .bag.load import run_facts
+    from .bag.reader import open_bag
+
+    info = open_bag(args.bag)
+    d = info.to_dict()
+    result = {
+        "bag": str(info.path),
+        "message_count": info.message_count,
+        "metadata_message_count": info.metadata_message_count,
+        "topics": [
+            {
+                "name": t.name,
+                "type": t.msgtype,
+                "message_count": t.read_count,
+                "metadata_message_count": t.message_count,
+            }
+            for t in info.topics
+        ],
+        "duration": info.duration_s,
+        "storage": info.storage,
+        "version": info.version,
+        "compression": d.get("chunk_compression") or info.compression_format or None,
+        "run": run_facts(info) or None,
+        "problems": list(info.problems),
+        "notes": list(info.notes),
+    }
+
+    def render(r: dict[str, Any]) -> str:
+        lines = [
+            f"{r['bag']}: rosbag2 v{r['version']} ({r['storage']}), {r['message_count']} messages readable "
+            f"of {r['metadata_message_count']} listed, {r['duration']:.3f} s",
+        ]
+        for t in r["topics"]:
+            lines.append(f"  {t['name']:45s} {t['type']:35s} {t['message_count']:8d}")
+        run = r["run"]
+        if run:
+            lines.append(
+                f"  run: {run.get('task')} {run.get('material', '')} at {run.get('rpm')} rpm, "
+                f"{(run.get('feed_rate') or 0) * 1000:g} mm/s, robot {run.get('robot')}"
+            )
+            gt = run.get("ground_truth")
+            if gt:
+                lines.append(f"  ground truth M* = {gt['effective_mass']:.5g} kg, I* = {gt['effective_inertia']:.5g}")
+        else:
+            lines.append("  no run facts (give them to analyze with flags or --facts)")
+        lines += [f"  problem: {p}" for p in r["problems"]]
+        return "\n".join(lines)
+
+    _emit(result, args.json, render)
+    return 0
+
+
+def _bag_bundle(args: argparse.Namespace) -> int:
+    from .bag.bundle import make_bundle
+
+    paths = make_bundle(args.out, progress=_progress_named("bundle"))
+    result = {"bags": [str(p) for p in paths]}
+    _emit(result, args.json, lambda r: f"wrote {len(r['bags'])} bags into {args.out}")
+    return 0
+
+
+def _progress_named(label: str) -> Callable[[int, int, str], None]:
+    bar = _progress(label)
+
+    def report(done: int, total: int, name: str) -> None:
+        bar(done, total)
+
+    return report
+
+
+def _analyze_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    from .core.config import load_yaml
+
+    facts: dict[str, Any] = {}
+    if args.facts:
+        facts.update(load_yaml(args.facts))
+    flags = {
+        "task": args.task,
+        "rpm": args.rpm,
+        "teeth": args.teeth,
+        "diameter": args.diameter,
+        "chip_radius": args.chip_radius,
+        "robot": args.robot,
+        "feed_rate": _feed(args.feed, args.feed_unit),
+        "thickness": args.thickness,
+        "material": args.material,
+        "tool_mass": args.tool_mass,
+        "tool_com": args.tool_com,
+        "tool_inertia": args.tool_inertia,
+        "tcp": args.tcp,
+    }
+    if args.task is not None and args.task not in TASKS:
+        raise UsageError(f"{PROG} analyze: unknown task {args.task!r} (choose {' or '.join(TASKS)})")
+    if args.robot is not None and args.robot not in ("free", "rigid"):
+        raise UsageError(f"{PROG} analyze: --robot must be free or rigid, got {args.robot!r}")
+    facts.update({k: v for k, v in flags.items() if v is not None})
+    return facts
+
+
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from .bag.analyze import analyze
+
+    if args.jobs is not None and args.jobs < 1:
+        raise UsageError(f"{PROG} analyze: --jobs must be >= 1, got {args.jobs}")
+    overrides = _analyze_overrides(args)
+    task_length = None
+    if args.thickness is not None:
+        task_length = args.thickness
+    analysis = analyze(
+        args.bags,
+        overrides=overrides,
+        betas=args.beta,
+        task_length=task_length,
+        jobs=args.jobs,
+        progress=_progress_named("analyze"),
+    )
+    result = analysis.to_dict()
+    for r in analysis.runs:
+        if r.error:
+            print(f"{PROG} analyze: {r.error}", file=sys.stderr)
+        for problem in r.problems:
+            print(f"{PROG} analyze: warning: {r.name}: {problem}", file=sys.stderr)
+    if args.report:
+        from .bag.report import write_report
+
+        result["report"] = str(write_report(analysis, args.report))
+
+    def render(r: dict[str, Any]) -> str:
+        lines = [
+            f"{len(r['runs'])} runs, {r['messages']} messages, {r['duration']:.1f} s of data in {r['wall_time']:.2f} s "
+            f"({r['real_time_factor']:.0f}x real time)",
+            f"  {'run':32s} {'feed':>8s} {'windows':>7s} {'F_hat N s':>10s} {'M* kg':>18s} {'I* kg m^2':>20s}"
+            f" {'err M*':>7s} {'err I*':>7s}",
+        ]
+        for run in r["runs"]:
+            if run["error"]:
+                lines.append(f"  {run['name']:32s} not estimated: {run['error']}")
+                continue
+            e = run.get("error_vs_truth") or {}
+            em = f"{100 * e['effective_mass']:+.2f}%" if e else ""
+            ei = f"{100 * e['effective_inertia']:+.2f}%" if e else ""
+            lines.append(
+                f"  {run['name']:32s} {run['feed'] * 1000:6.3f}mm/s {run['chip_windows']:7d} "
+                f"{run['linear_impulse']:10.4g} {run['effective_mass']:9.4g}±{run['effective_mass_std']:<8.2g}"
+                f" {run['effective_inertia']:10.4g}±{run['effective_inertia_std']:<9.2g} {em:>7s} {ei:>7s}"
+            )
+        for g in r["groups"]:
+            rec = g["recommended_feed"]
+            truth = g["recommended_feed_truth"]
+            line = f"  {g['task']} {g['material']} {g['rpm']:g} rpm: recommended feed (beta 1) "
+            line += "n/a" if rec is None else f"{rec * 1000:.4g} mm/s"
+            if truth is not None and rec is not None:
+                line += f" (ground truth implies {truth * 1000:.4g} mm/s, {100 * (rec / truth - 1):+.2f} %)"
+            lines.append(line)
+            for v in g["validations"]:
+                lines.append(
+                    f"    validation {v['run']}: linear impulse mean |error| {v['linear']['mean_abs_error']:.3g} N s,"
+                    f" angular {v['angular']['mean_abs_error']:.3g} N m s over {v['windows']} chip windows"
+                )
+            for note in g["notes"]:
+                lines.append(f"    note: {note}")
+        if "report" in r:
+            lines.append(f"  report: {r['report']}")
+        return "\n".join(lines)
+
+    _emit(result, args.json, render)
+    if not any(r.estimate is not None for r in analysis.runs):
+        return EXIT_USAGE
+    return 0
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_tour
 
@@ -706,6 +978,8 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "ellipsoid": cmd_ellipsoid,
     "workspace": cmd_workspace,
     "optimize": cmd_optimize,
+    "bag": cmd_bag,
+    "analyze": cmd_analyze,
     "demo": cmd_demo,
 }
 

@@ -26,7 +26,7 @@ from .core.impulse import BeltedEllipsoid
 from .core.workspace import WorkspaceMap
 
 
-def _save(fig: Any, path: str | os.PathLike[str]) -> Path:
+def save_figure(fig: Any, path: str | os.PathLike[str]) -> Path:
     """Write ``fig`` as PNG at exactly ``path`` (parent folders created); OutputError if impossible."""
     out = Path(path)
     try:
@@ -90,7 +90,7 @@ def plot_belted_ellipsoids(
     _belted_panel(ax2, fig, angular, f"Angular impulse belted ellipsoid, |omega| = {angular.speed:g} rad/s", "N m s")
     qtxt = "" if q is None else "q = [" + ", ".join(f"{v:.3f}" for v in q) + "] rad"
     fig.suptitle(f"UR5e belted ellipsoids{where}, environment fixed\n{qtxt}", fontsize=11)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _grid_image(wm: WorkspaceMap, values: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -150,7 +150,7 @@ def plot_workspace(wm: WorkspaceMap, path: str | os.PathLike[str]) -> Path:
         f"(within {wm.tolerance * 100:g} % of the maximum)",
         fontsize=10,
     )
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_objective(
@@ -189,4 +189,4 @@ def plot_objective(
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)

@@ -937,12 +937,16 @@ class BagStream(Generic[T]):
     """The messages of one read in log-time order; it holds the bag's files open until exhausted or closed.
 
     Iterate it; use it as a context manager (or call ``close``) to stop early.
-    ``topics`` are the topics being read.
+    ``topics`` are the topics being read; ``info`` describes the bag (index counts),
+    so a reader needs no second open of it.
     """
 
-    def __init__(self, bag: _OpenBag, topics: Sequence[str], items: Generator[T, None, None]) -> None:
+    def __init__(
+        self, bag: _OpenBag, topics: Sequence[str], items: Generator[T, None, None], info: BagInfo | None = None
+    ) -> None:
         self.path = bag.path
         self.topics = tuple(topics)
+        self.info = info
         self._bag = bag
         self._items = items
 
@@ -1087,7 +1091,7 @@ def read_messages(
     except BaseException:
         bag.close()
         raise
-    return BagStream(bag, names, _finish(bag, _decode(bag, names, types), strict=strict))
+    return BagStream(bag, names, _finish(bag, _decode(bag, names, types), strict=strict), _info(bag, types))
 
 
 def _info(bag: _OpenBag, types: Mapping[str, _Resolution]) -> BagInfo:

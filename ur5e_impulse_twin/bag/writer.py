@@ -58,11 +58,13 @@ def write_run_bag(
     *,
     overwrite: bool = False,
     extra_facts: dict[str, Any] | None = None,
+    with_facts: bool = True,
 ) -> Path:
     """Write ``run`` as a rosbag2 directory at ``path``; return it.
 
     The bag directory must not exist unless ``overwrite``; messages are logged at
-    their header stamps (the recorder's clock on the robot PC).
+    their header stamps (the recorder's clock on the robot PC). ``with_facts``
+    False leaves custom_data empty, as ``ros2 bag record`` on a real cell does.
     """
     out = Path(path)
     if out.exists():
@@ -87,7 +89,8 @@ def write_run_bag(
     try:
         writer = Writer(out, version=9, storage_plugin=StoragePlugin.MCAP)
         writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
-        writer.set_custom_data(RUN_KEY, json.dumps(facts, allow_nan=False))
+        if with_facts:
+            writer.set_custom_data(RUN_KEY, json.dumps(facts, allow_nan=False))
         with writer:
             c_joint = writer.add_connection(
                 JOINT_STATES_TOPIC, joint_t.__msgtype__, typestore=ts, offered_qos_profiles=[DRIVER_QOS]

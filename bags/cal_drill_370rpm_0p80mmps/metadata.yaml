@@ -1,0 +1,83 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data:
+    ur5e_impulse_twin.run: '{"task": "drilling", "material": "ABS", "rpm": 370.0,
+      "feed_rate": 0.0008, "teeth": 2, "diameter": 0.0055, "chip_radius": 0.001375,
+      "tip_length": 0.00165, "thickness": 0.006, "cut_length": 0.01, "task_length":
+      0.01165, "robot": "rigid", "tool_mass": 1.2, "tool_com": [0.0, 0.0, 0.085],
+      "tool_inertia": [0.00316, 0.00316, 0.00054], "tcp": [0.0, 0.0, 0.21], "feed_direction":
+      null, "surface_point": [0.46799999999999997, 0.08, 0.15], "sample_rate": 500.0,
+      "joint_rate": 500.0, "force_range": 300.0, "torque_range": 10.0, "sensor_gravity":
+      true, "frame_id": "tool0_controller", "seed": 1009, "contact_time": 0.08108108108108109,
+      "phases": {"approach": [1700000000.0, 1700000000.575], "entry": [1700000000.575,
+      1700000002.6375], "full": [1700000002.6375, 1700000008.075], "exit": [1700000008.075,
+      1700000010.1375], "retract": [1700000010.1375, 1700000011.1375]}, "ground_truth":
+      {"effective_mass": 132.8840227534472, "effective_inertia": 0.00031117740201071903,
+      "force": 87.32432432432434, "torque": 0.14870270270270272, "chip_thickness":
+      6.486486486486487e-05, "linear_impulse": 7.080350620891163, "angular_impulse":
+      0.012056975894813735}, "bundle": true}'
+  duration:
+    nanoseconds: 11135966976
+  files:
+  - duration:
+      nanoseconds: 11135966976
+    message_count: 11138
+    path: cal_drill_370rpm_0p80mmps.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1700000000000036096
+  message_count: 11138
+  relative_file_paths:
+  - cal_drill_370rpm_0p80mmps.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1700000000000036096
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 5569
+    topic_metadata:
+      name: /joint_states
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
+      serialization_format: cdr
+      type: sensor_msgs/msg/JointState
+      type_description_hash: 
+        RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+  - message_count: 5569
+    topic_metadata:
+      name: /force_torque_sensor_broadcaster/wrench
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/WrenchStamped
+      type_description_hash: 
+        RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
+  version: 9

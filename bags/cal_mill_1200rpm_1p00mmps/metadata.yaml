@@ -1,0 +1,82 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data:
+    ur5e_impulse_twin.run: '{"task": "milling", "material": "ABS", "rpm": 1200.0,
+      "feed_rate": 0.001, "teeth": 100, "diameter": 0.04, "chip_radius": 0.02, "tip_length":
+      0.0, "thickness": 0.012, "cut_length": 0.008, "task_length": 0.01, "robot":
+      "rigid", "tool_mass": 1.25, "tool_com": [0.0, 0.0, 0.09], "tool_inertia": [0.00366,
+      0.00366, 0.00055], "tcp": [0.0, 0.0, 0.195], "feed_direction": [0.0, -1.0, 0.0],
+      "surface_point": [0.45599999999999996, 0.11, 0.15], "sample_rate": 500.0, "joint_rate":
+      500.0, "force_range": 300.0, "torque_range": 10.0, "sensor_gravity": true, "frame_id":
+      "tool0_controller", "seed": 1013, "contact_time": 0.0005, "phases": {"approach":
+      [1700000000.0, 1700000000.5], "entry": [1700000000.5, 1700000002.5], "full":
+      [1700000002.5, 1700000008.5], "exit": [1700000008.5, 1700000010.5], "retract":
+      [1700000010.5, 1700000012.1]}, "ground_truth": {"effective_mass": 0.00328257044143135,
+      "effective_inertia": 1.3130282805081366e-06, "force": 16.5, "torque": 0.33,
+      "chip_thickness": 5e-07, "linear_impulse": 0.00825, "angular_impulse": 0.00016500000000000003},
+      "bundle": true}'
+  duration:
+    nanoseconds: 12099975936
+  files:
+  - duration:
+      nanoseconds: 12099975936
+    message_count: 12102
+    path: cal_mill_1200rpm_1p00mmps.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1699999999999982080
+  message_count: 12102
+  relative_file_paths:
+  - cal_mill_1200rpm_1p00mmps.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1699999999999982080
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 6051
+    topic_metadata:
+      name: /joint_states
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
+      serialization_format: cdr
+      type: sensor_msgs/msg/JointState
+      type_description_hash: 
+        RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+  - message_count: 6051
+    topic_metadata:
+      name: /force_torque_sensor_broadcaster/wrench
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/WrenchStamped
+      type_description_hash: 
+        RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
+  version: 9

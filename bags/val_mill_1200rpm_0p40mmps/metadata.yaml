@@ -1,0 +1,82 @@
+rosbag2_bagfile_information:
+  compression_format: ''
+  compression_mode: ''
+  custom_data:
+    ur5e_impulse_twin.run: '{"task": "milling", "material": "ABS", "rpm": 1200.0,
+      "feed_rate": 0.0004, "teeth": 100, "diameter": 0.04, "chip_radius": 0.02, "tip_length":
+      0.0, "thickness": 0.01, "cut_length": 0.01, "task_length": 0.01, "robot": "free",
+      "tool_mass": 1.25, "tool_com": [0.0, 0.0, 0.09], "tool_inertia": [0.00366, 0.00366,
+      0.00055], "tcp": [0.0, 0.0, 0.195], "feed_direction": [0.0, -1.0, 0.0], "surface_point":
+      [0.5, -0.05, 0.15], "sample_rate": 500.0, "joint_rate": 500.0, "force_range":
+      300.0, "torque_range": 10.0, "sensor_gravity": true, "frame_id": "tool0_controller",
+      "seed": 1017, "contact_time": 0.0005, "phases": {"approach": [1700000000.0,
+      1700000000.95], "entry": [1700000000.95, 1700000005.95], "full": [1700000005.95,
+      1700000025.95], "exit": [1700000025.95, 1700000030.95], "retract": [1700000030.95,
+      1700000032.35]}, "ground_truth": {"effective_mass": 0.0017904930871069631, "effective_inertia":
+      7.161972439135289e-07, "force": 9.0, "torque": 0.18, "chip_thickness": 2.0000000000000002e-07,
+      "linear_impulse": 0.004486710080078538, "angular_impulse": 8.992025896487197e-05},
+      "bundle": true}'
+  duration:
+    nanoseconds: 32350067200
+  files:
+  - duration:
+      nanoseconds: 32350067200
+    message_count: 32352
+    path: val_mill_1200rpm_0p40mmps.mcap
+    starting_time:
+      nanoseconds_since_epoch: 1700000000000027904
+  message_count: 32352
+  relative_file_paths:
+  - val_mill_1200rpm_0p40mmps.mcap
+  ros_distro: rosbags
+  starting_time:
+    nanoseconds_since_epoch: 1700000000000027904
+  storage_identifier: mcap
+  topics_with_message_count:
+  - message_count: 16176
+    topic_metadata:
+      name: /joint_states
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
+      serialization_format: cdr
+      type: sensor_msgs/msg/JointState
+      type_description_hash: 
+        RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+  - message_count: 16176
+    topic_metadata:
+      name: /force_torque_sensor_broadcaster/wrench
+      offered_qos_profiles:
+      - avoid_ros_namespace_conventions: false
+        deadline:
+          nsec: 0
+          sec: 0
+        depth: 10
+        durability: volatile
+        history: keep_last
+        lifespan:
+          nsec: 0
+          sec: 0
+        liveliness: automatic
+        liveliness_lease_duration:
+          nsec: 0
+          sec: 0
+        reliability: reliable
+      serialization_format: cdr
+      type: geometry_msgs/msg/WrenchStamped
+      type_description_hash: 
+        RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
+  version: 9
