@@ -15,6 +15,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", sorted(glob("config/*.yaml"))),
+        *[(f"share/{PACKAGE}/{d}", sorted(glob(f"{d}/*"))) for d in sorted(glob("bags/*")) if not d.endswith(".md")],
     ],
     # As in every ament_python package: the run-time dependencies are declared
     # in package.xml (rosdep keys) and pinned for pip in requirements.txt, which
@@ -29,6 +30,8 @@ setup(
     entry_points={
         "console_scripts": [
             "ur5e-twin = ur5e_impulse_twin.cli:main",
+            "twin_node = ur5e_impulse_twin.ros.twin_node:main",
+            "sim_node = ur5e_impulse_twin.ros.sim_node:main",
         ],
     },
 )

@@ -88,6 +88,16 @@ def _positive_or_inf(text: str) -> float:
     return x
 
 
+def _seed(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return n
+
+
 def _teeth(text: str) -> int:
     try:
         n = int(text)
@@ -233,7 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--rate", type=_positive, default=500.0, help="FT sample rate [Hz]: 500 (UR driver) or 1000")
     p.add_argument("--noise", type=_non_negative, default=1.0, help="sensor noise scale (0: ideal, 1: RFT76)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="random seed, a whole number >= 0 (default 0)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing bag")
     _add_tool(p)
     _add_json(p)
@@ -267,8 +277,15 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--tcp", nargs=3, type=_finite, metavar=("X", "Y", "Z"), help="TCP offset from tool0 [m]")
     _add_json(p)
 
-    p = sub.add_parser("demo", help="a short tour of the model on the default UR5e + drill")
-    p.add_argument("--out", default="out/demo", metavar="DIR", help="where to write the PNGs (default out/demo)")
+    p = sub.add_parser("demo", help="sim node + twin node over DDS: bundled runs, a live closed loop, the report")
+    p.add_argument("--out", default="out/demo", metavar="DIR", help="logs, store and report (default out/demo)")
+    p.add_argument("--bags", metavar="DIR", help="the bundled bags (default: the package's bags/)")
+    p.add_argument("--rate", type=_positive, default=3.0, help="replay speed (default 3)")
+    p.add_argument("--holes", type=_teeth, default=4, help="live closed-loop holes (default 4)")
+    _add_json(p)
+
+    p = sub.add_parser("tour", help="a short tour of the model on the default UR5e + drill (no ROS)")
+    p.add_argument("--out", default="out/tour", metavar="DIR", help="where to write the PNGs (default out/tour)")
     _add_json(p)
     return parser
 
@@ -796,6 +813,7 @@ def _bag_info(args: argparse.Namespace) -> int:
     from .bag.load import run_facts
     from .bag.reader import open_bag
 
+    args.command = "bag info"
     info = open_bag(args.bag)
     d = info.to_dict()
     result = {
@@ -848,6 +866,7 @@ def _bag_info(args: argparse.Namespace) -> int:
 def _bag_bundle(args: argparse.Namespace) -> int:
     from .bag.bundle import make_bundle
 
+    args.command = "bag bundle"
     paths = make_bundle(args.out, progress=_progress_named("bundle"))
     result = {"bags": [str(p) for p in paths]}
     _emit(result, args.json, lambda r: f"wrote {len(r['bags'])} bags into {args.out}")
@@ -915,7 +934,8 @@ def cmd_analyze(args: argparse.Namespace) -> int:
             print(f"{PROG} analyze: {r.error}", file=sys.stderr)
         for problem in r.problems:
             print(f"{PROG} analyze: warning: {r.name}: {problem}", file=sys.stderr)
-    if args.report:
+    estimated = any(r.estimate is not None for r in analysis.runs)
+    if args.report and estimated:
         from .bag.report import write_report
 
         result["report"] = str(write_report(analysis, args.report))
@@ -958,18 +978,36 @@ def cmd_analyze(args: argparse.Namespace) -> int:
             lines.append(f"  report: {r['report']}")
         return "\n".join(lines)
 
+    if not estimated:
+        return EXIT_USAGE  # the errors are on stderr; no summary of nothing
     _emit(result, args.json, render)
-    if not any(r.estimate is not None for r in analysis.runs):
-        return EXIT_USAGE
     return 0
 
 
-def cmd_demo(args: argparse.Namespace) -> int:
+def cmd_tour(args: argparse.Namespace) -> int:
     from .demo import run_tour
 
     result = run_tour(Path(args.out), verbose=not args.json)
     if args.json:
         _emit(result, True, lambda r: "")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from .core.config import bags_dir
+    from .ros.demo import run_demo
+
+    bags = Path(args.bags) if args.bags else bags_dir()
+    try:
+        result = run_demo(Path(args.out), bags, rate=args.rate, holes=args.holes, verbose=not args.json)
+    except (RuntimeError, FileNotFoundError) as exc:
+        print(f"{PROG} demo: error: {exc}", file=sys.stderr)
+        return 1
+    if args.json:
+        _emit(result, True, lambda r: "")
+    if not result.get("ok"):
+        print(f"{PROG} demo: the twin produced no estimate", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -981,6 +1019,7 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "bag": cmd_bag,
     "analyze": cmd_analyze,
     "demo": cmd_demo,
+    "tour": cmd_tour,
 }
 
 

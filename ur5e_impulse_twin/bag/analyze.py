@@ -157,7 +157,8 @@ def analyze_run(path: str | os.PathLike[str], overrides: Mapping[str, Any] | Non
         run_facts = RunFacts.from_dict(facts, where=f"bag '{path}'")
         est = estimate_run(loaded.signals, run_facts)
     except (EstimationError, ModelError) as exc:
-        return RunResult(estimate=None, error=str(exc), **base)
+        text = str(exc)
+        return RunResult(estimate=None, error=text if str(path) in text else f"bag '{path}': {text}", **base)
     return RunResult(
         estimate=est,
         joint_time=loaded.signals.joint_time,
@@ -465,7 +466,8 @@ def analyze(
                     progress(k + 1, len(work), out.name)
     groups: dict[tuple[str, str, float, int, float], list[RunResult]] = {}
     for r in results:
-        groups.setdefault(_group_key(r), []).append(r)
+        if r.estimate is not None:  # a run that failed may carry malformed facts: it is listed, not grouped
+            groups.setdefault(_group_key(r), []).append(r)
     built = tuple(
         build_group(k, sorted(v, key=lambda r: r.facts.get("feed_rate") or 0.0), betas, task_length)
         for k, v in sorted(groups.items())

@@ -67,25 +67,25 @@ def load_run(
     wrench_topic: str = WRENCH_TOPIC,
 ) -> LoadedRun:
     """Read a machining bag into :class:`Signals` (times in s from the header stamps)."""
-    stream = read_messages(path, [joint_topic, wrench_topic])
-    info = stream.info
-    assert info is not None
-    for topic, msgtype in ((joint_topic, JOINT_STATE_TYPE), (wrench_topic, WRENCH_TYPE)):
-        found = info.topic(topic)
-        if found.msgtype != msgtype:
-            stream.close()
-            raise BagError(f"bag '{info.path}', topic '{topic}': is {found.msgtype}, expected {msgtype}")
-    jt: list[float] = []
-    pos: list[Any] = []
-    vel: list[Any] = []
-    wt: list[float] = []
-    wr: list[tuple[float, float, float, float, float, float]] = []
-    frames: dict[str, int] = {}
-    skipped = 0
-    last_names: list[str] | None = None
-    perm: np.ndarray | None = None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", BagWarning)
+        stream = read_messages(path, [joint_topic, wrench_topic])
+        info = stream.info
+        assert info is not None
+        for topic, msgtype in ((joint_topic, JOINT_STATE_TYPE), (wrench_topic, WRENCH_TYPE)):
+            found = info.topic(topic)
+            if found.msgtype != msgtype:
+                stream.close()
+                raise BagError(f"bag '{info.path}', topic '{topic}': is {found.msgtype}, expected {msgtype}")
+        jt: list[float] = []
+        pos: list[Any] = []
+        vel: list[Any] = []
+        wt: list[float] = []
+        wr: list[tuple[float, float, float, float, float, float]] = []
+        frames: dict[str, int] = {}
+        skipped = 0
+        last_names: list[str] | None = None
+        perm: np.ndarray | None = None
         with stream:
             for m in stream:
                 msg = m.message

@@ -43,6 +43,19 @@ def config_dir() -> Path:
     )
 
 
+def bags_dir() -> Path:
+    """The bundled bags: next to the package in a checkout, else ``share/ur5e_impulse_twin/bags``."""
+    here = Path(__file__).resolve().parent.parent
+    source = here.parent / "bags"
+    if source.is_dir():
+        return source
+    for parent in here.parents:
+        candidate = parent / "share" / PACKAGE / "bags"
+        if candidate.is_dir():
+            return candidate
+    raise ModelError(f"cannot find the bundled bags (looked for {source} and share/{PACKAGE}/bags)")
+
+
 def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a YAML mapping with ``safe_load``; raise ModelError naming the file if it is not one."""
     p = Path(path)
@@ -53,7 +66,10 @@ def load_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ModelError(f"{p} is not valid YAML: {exc}") from None
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        raise ModelError(f"{p} is not valid YAML: {problem}{where}") from None
     if not isinstance(data, dict):
         raise ModelError(f"{p} must hold a YAML mapping at top level (got {type(data).__name__})")
     return data

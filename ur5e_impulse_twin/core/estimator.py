@@ -75,7 +75,8 @@ class RunFacts:
         check_robot_mode(self.robot)
         if self.robot == "rigid" and self.feed_rate is None:
             raise EstimationError(
-                "robot is rigid (a feed mechanism moves the part) but the feed rate is not known: give it"
+                "robot is rigid (a feed mechanism moves the part) but its feed rate is not known: "
+                "give it (analyze --feed, the facts' feed_rate, the twin's feed_rate parameter)"
             )
 
     @property
@@ -93,32 +94,48 @@ class RunFacts:
         missing = [f"{k} ({v})" for k, v in REQUIRED_FACTS.items() if data.get(k) is None]
         if missing:
             raise EstimationError(f"{where}: missing facts: {', '.join(missing)}")
+
+        def num(key: str, default: Any = None, kind: Any = float) -> Any:
+            value = data.get(key, default)
+            if value is None:
+                return None
+            try:
+                return kind(value)
+            except (TypeError, ValueError):
+                raise EstimationError(f"fact {key!r} must be a number (got {value!r})") from None
+
+        def triple(key: str) -> tuple[float, float, float]:
+            value = data.get(key, (0.0, 0.0, 0.0))
+            try:
+                out = tuple(float(x) for x in value)
+            except (TypeError, ValueError):
+                raise EstimationError(f"fact {key!r} must be three numbers (got {value!r})") from None
+            if len(out) != 3:
+                raise EstimationError(f"fact {key!r} must be three numbers (got {len(out)})")
+            return out
+
         try:
             payload = Payload(
-                mass=float(data.get("tool_mass", 0.0)),
-                com=tuple(float(x) for x in data.get("tool_com", (0.0, 0.0, 0.0))),  # type: ignore[arg-type]
-                inertia=tuple(float(x) for x in data.get("tool_inertia", (0.0, 0.0, 0.0))),  # type: ignore[arg-type]
-                tcp=tuple(float(x) for x in data.get("tcp", (0.0, 0.0, 0.0))),  # type: ignore[arg-type]
+                mass=num("tool_mass", 0.0), com=triple("tool_com"), inertia=triple("tool_inertia"), tcp=triple("tcp")
             )
             fd = data.get("feed_direction")
-            feed = data.get("feed_rate")
             return cls(
                 task=str(data["task"]),
-                rpm=float(data["rpm"]),
-                teeth=int(data["teeth"]),
-                diameter=float(data["diameter"]),
-                chip_radius=None if data.get("chip_radius") is None else float(data["chip_radius"]),
-                tip_length=float(data.get("tip_length", 0.0) or 0.0),
+                rpm=num("rpm"),
+                teeth=num("teeth", kind=int),
+                diameter=num("diameter"),
+                chip_radius=num("chip_radius"),
+                tip_length=num("tip_length", 0.0) or 0.0,
                 robot=str(data.get("robot", "free")),
-                feed_rate=None if feed is None else float(feed),
-                feed_direction=None if fd is None else tuple(float(x) for x in fd),  # type: ignore[arg-type]
+                feed_rate=num("feed_rate"),
+                feed_direction=None if fd is None else triple("feed_direction"),
                 payload=payload,
                 material=str(data.get("material", "unknown")),
-                thickness=None if data.get("thickness") is None else float(data["thickness"]),
-                task_length=None if data.get("task_length") is None else float(data["task_length"]),
+                thickness=num("thickness"),
+                task_length=num("task_length"),
                 sensor_gravity=bool(data.get("sensor_gravity", True)),
-                force_range=float(data.get("force_range", 300.0)),
-                torque_range=float(data.get("torque_range", 10.0)),
+                force_range=num("force_range", 300.0),
+                torque_range=num("torque_range", 10.0),
                 ground_truth=data.get("ground_truth"),
             )
         except EstimationError as exc:

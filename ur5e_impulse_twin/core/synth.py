@@ -41,6 +41,7 @@ from .workspace import REFERENCE_Q, TOOL_DOWN
 
 Array = NDArray[np.float64]
 GRAVITY = 9.81
+MAX_RUN_DURATION = 3600.0  # s: one hole or cut; anything longer is an input mistake
 
 #: The order in which ur_robot_driver publishes /joint_states (not the chain order).
 DRIVER_JOINT_ORDER: tuple[str, ...] = (
@@ -216,6 +217,12 @@ class RunSpec:
         if self.task == "milling" and self.entry_length * 2.0 >= self.cut_length:
             raise ModelError(
                 f"cut length {self.cut_length:g} m must exceed twice the entry length {self.entry_length:g} m"
+            )
+        duration = (self.clearance + self.engaged_length) / self.feed_rate
+        if duration > MAX_RUN_DURATION:
+            raise ModelError(
+                f"feed rate {self.feed_rate:g} m/s makes the run last {duration:.3g} s "
+                f"(more than {MAX_RUN_DURATION:g} s): a feed this slow is not a machining run"
             )
         if self.task == "drilling" and self.cutter.tip_length >= self.thickness:
             raise ModelError(

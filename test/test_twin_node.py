@@ -1,0 +1,234 @@
+"""The twin node over real DDS, in-process on isolated Contexts (no mocked ROS)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import InertiaStamped, WrenchStamped
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from ur5e_impulse_twin.core.robot import JOINT_NAMES
+from ur5e_impulse_twin.core.store import CalibrationStore
+from ur5e_impulse_twin.core.synth import default_spec, synthesize_run
+from ur5e_impulse_twin.ros.twin_node import TwinNode
+
+from ros_harness import LATCHED, Collector, Driver, ros_context, spin_until
+
+
+def _run(feed: float, seed: int, robot: str = "free", start: float = 1.7e9):  # type: ignore[no-untyped-def]
+    spec = default_spec("drilling", robot=robot, feed_rate=feed, thickness=0.004, seed=seed, start_time=start)
+    return synthesize_run(spec)
+
+
+@pytest.fixture(scope="module")
+def run_a():  # type: ignore[no-untyped-def]
+    return _run(6e-4, 4242)
+
+
+def _values(status: DiagnosticStatus) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def _twin(ctx, tmp_path: Path, **params):  # type: ignore[no-untyped-def]
+    overrides = [Parameter("store_path", value=str(tmp_path / "store.sqlite"))]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    return TwinNode(context=ctx, parameter_overrides=overrides)
+
+
+def _play_and_collect(ctx, twin: TwinNode, run, **msg_kwargs):  # type: ignore[no-untyped-def]
+    ex = SingleThreadedExecutor(context=ctx)
+    driver = Driver(ctx)
+    listener = Node("listener", context=ctx)
+    results = Collector(listener, DiagnosticStatus, "/twin_node/run_result", 50)
+    measured = Collector(listener, WrenchStamped, "/twin_node/measured_impulse", 500)
+    predicted = Collector(listener, WrenchStamped, "/twin_node/predicted_impulse", 500)
+    inertia = Collector(listener, InertiaStamped, "/twin_node/effective_inertia", LATCHED)
+    for n in (twin, driver, listener):
+        ex.add_node(n)
+    try:
+        spin_until(ex, lambda: driver.count_subscribers("/force_torque_sensor_broadcaster/wrench") > 0, 5.0)
+        msgs = driver.messages(run, **msg_kwargs)
+        driver.play(ex, msgs, lambda: twin.counters["wrench_received"] + twin.counters["joint_states_received"])
+        assert spin_until(ex, lambda: len(results.messages) >= 1 and len(inertia.messages) >= 1, 10.0)
+        spin_until(ex, lambda: False, 0.2)
+    finally:
+        ex.shutdown()
+        driver.destroy_node()
+        listener.destroy_node()
+    return results.messages, measured.messages, predicted.messages, inertia.messages
+
+
+def test_twin_estimates_a_run_and_publishes_everything(run_a, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    with ros_context() as ctx:
+        twin = _twin(ctx, tmp_path)
+        try:
+            results, measured, predicted, inertia = _play_and_collect(ctx, twin, run_a)
+            assert twin.counters["wrench_received"] == run_a.wrench_stamp.size  # nothing dropped
+            v = _values(results[0])
+            assert results[0].level == DiagnosticStatus.OK
+            m_star, i_star = float(v["effective_mass"]), float(v["effective_inertia"])
+            assert m_star == pytest.approx(run_a.truth.effective_mass, rel=0.05)
+            assert i_star == pytest.approx(run_a.truth.effective_inertia, rel=0.05)
+            assert float(v["feed_rate"]) == pytest.approx(6e-4, rel=0.02)
+            assert inertia[-1].inertia.m == pytest.approx(m_star) and inertia[-1].inertia.izz == pytest.approx(i_star)
+            # chip windows while in contact: the measured impulse along the tool axis (down: -z), per chip
+            assert len(measured) > 50
+            full = [m for m in measured if run_a.phases["full"][0] + 0.2 < _t(m) < run_a.phases["full"][1] - 0.2]
+            fz = np.median([m.wrench.force.z for m in full])
+            assert fz == pytest.approx(run_a.measured_impulse[0], rel=0.05)  # the robot is pushed up (+z)
+            assert predicted == []  # no environment estimate before the first run: withheld, not invented
+            with CalibrationStore(tmp_path / "store.sqlite") as store:
+                rows = store.runs()
+            assert len(rows) == 1 and rows[0].effective_mass == pytest.approx(m_star)
+        finally:
+            twin.destroy_node()
+
+
+def _t(msg: WrenchStamped) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+@pytest.mark.parametrize("variant", ["chain_order", "extra_joint", "tool0_frame"])
+def test_joint_order_extra_joints_and_frame_give_the_same_result(run_a, tmp_path: Path, variant: str) -> None:  # type: ignore[no-untyped-def]
+    kwargs: dict[str, object] = {}
+    if variant == "chain_order":
+        kwargs = {"names": JOINT_NAMES, "columns": [run_a.joint_names.index(n) for n in JOINT_NAMES]}
+    elif variant == "extra_joint":
+        kwargs = {"extra_joint": True}
+    else:  # tool0: torques about tool0's origin, tau_tool0 = tau_tcp + tcp x F
+        tcp = np.asarray(run_a.spec.payload.tcp)
+        w = run_a.wrench.copy()
+        w[:, 3:] = w[:, 3:] + np.cross(tcp, w[:, :3])
+        kwargs = {"frame_id": "tool0", "wrench": w}
+    with ros_context() as ctx:
+        base = _twin(ctx, tmp_path / "a")
+        try:
+            ref = _values(_play_and_collect(ctx, base, run_a)[0][0])
+        finally:
+            base.destroy_node()
+        other = _twin(ctx, tmp_path / "b")
+        try:
+            got = _values(_play_and_collect(ctx, other, run_a, **kwargs)[0][0])
+        finally:
+            other.destroy_node()
+    for key in ("effective_mass", "effective_inertia", "feed_rate"):
+        assert float(got[key]) == pytest.approx(float(ref[key]), rel=1e-6), key
+
+
+def test_restart_resumes_the_recommendation_from_the_store(tmp_path: Path) -> None:
+    runs = [_run(3e-4, 11, "rigid"), _run(8e-4, 12, "rigid", start=1.7e9 + 60.0)]
+    with ros_context() as ctx:
+        twin = _twin(ctx, tmp_path, robot_model="rigid", feed_rate=3e-4)
+        try:
+            _play_and_collect(ctx, twin, runs[0])
+            twin.set_parameters([Parameter("feed_rate", value=8e-4)])
+            _play_and_collect(ctx, twin, runs[1])
+            before = twin._recommendation
+            assert before is not None and before.reason == "optimum"
+        finally:
+            twin.destroy_node()
+        # A new twin on the same store: the same recommendation, latched for a late subscriber.
+        again = _twin(ctx, tmp_path, robot_model="rigid")
+        ex = SingleThreadedExecutor(context=ctx)
+        late = Node("late", context=ctx)
+        try:
+            ex.add_node(again)
+            assert again._recommendation is not None
+            assert again._recommendation.feed_rate == pytest.approx(before.feed_rate, rel=1e-12)
+            spin_until(ex, lambda: False, 0.3)
+            ex.add_node(late)
+            got = Collector(late, Float64, "/twin_node/recommended_feed_rate", LATCHED)
+            assert spin_until(ex, lambda: len(got.messages) > 0, 5.0)
+            assert got.messages[-1].data == pytest.approx(before.feed_rate, rel=1e-12)
+            assert 3e-4 <= got.messages[-1].data <= 8e-4
+        finally:
+            ex.shutdown()
+            late.destroy_node()
+            again.destroy_node()
+
+
+@pytest.mark.parametrize(
+    ("name", "value"),
+    [
+        ("spindle_rpm", 0.0),
+        ("spindle_rpm", -100.0),
+        ("tool_teeth", 0),
+        ("tool_diameter", 0.0),
+        ("beta", -1.0),
+        ("task", "turning"),
+        ("robot_model", "floppy"),
+        ("feed_min", 9e-4),  # >= feed_max
+        ("tool_com", [0.0, 0.1]),
+    ],
+)
+def test_invalid_parameters_are_refused_and_the_old_value_stays(tmp_path: Path, name: str, value: object) -> None:
+    with ros_context() as ctx:
+        twin = _twin(ctx, tmp_path)
+        try:
+            old = twin.get_parameter(name).value
+            result = twin.set_parameters([Parameter(name, value=value)])[0]
+            assert not result.successful
+            assert result.reason
+            assert twin.get_parameter(name).value == old
+        finally:
+            twin.destroy_node()
+
+
+def test_valid_parameter_update_is_applied(tmp_path: Path) -> None:
+    with ros_context() as ctx:
+        twin = _twin(ctx, tmp_path)
+        try:
+            assert twin.set_parameters([Parameter("spindle_rpm", value=370.0)])[0].successful
+            assert twin.online.facts.rpm == 370.0
+            assert twin.online.contact_time == pytest.approx(60.0 / 740.0)
+        finally:
+            twin.destroy_node()
+
+
+def test_diagnostics_stale_names_the_topic_and_services_answer(run_a, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    with ros_context() as ctx:
+        twin = _twin(ctx, tmp_path, diagnostics_period=0.1, stale_timeout=0.2)
+        ex = SingleThreadedExecutor(context=ctx)
+        client_node = Node("client", context=ctx)
+        diag = Collector(client_node, DiagnosticArray, "/diagnostics", 10)
+        ex.add_node(twin)
+        ex.add_node(client_node)
+        try:
+            assert spin_until(ex, lambda: len(diag.messages) > 0, 5.0)
+            inputs = next(s for s in diag.messages[-1].status if s.name.endswith("inputs"))
+            assert inputs.level == DiagnosticStatus.STALE
+            assert "/force_torque_sensor_broadcaster/wrench" in inputs.message and "/joint_states" in inputs.message
+            names = {s.name.split(": ")[-1] for s in diag.messages[-1].status}
+            assert names == {"inputs", "estimator", "limits", "pose", "calibration store", "recommendation"}
+            tare = client_node.create_client(Trigger, "/twin_node/tare")
+            reset = client_node.create_client(Trigger, "/twin_node/reset")
+            assert tare.wait_for_service(timeout_sec=5.0) and reset.wait_for_service(timeout_sec=5.0)
+            fut = tare.call_async(Trigger.Request())
+            assert spin_until(ex, fut.done, 5.0)
+            assert fut.result().success is False and "contact" in fut.result().message  # no data yet
+            fut = reset.call_async(Trigger.Request())
+            assert spin_until(ex, fut.done, 5.0) and fut.result().success
+        finally:
+            ex.shutdown()
+            client_node.destroy_node()
+            twin.destroy_node()
+
+
+def test_parameters_are_declared_with_descriptors(tmp_path: Path) -> None:
+    with ros_context() as ctx:
+        twin = _twin(ctx, tmp_path)
+        try:
+            for name in ("spindle_rpm", "tool_teeth", "beta", "feed_min", "store_path", "robot_model"):
+                d = twin.describe_parameter(name)
+                assert d.description, name
+            assert twin.describe_parameter("store_path").read_only
+            assert twin.describe_parameter("spindle_rpm").floating_point_range[0].from_value > 0
+        finally:
+            twin.destroy_node()

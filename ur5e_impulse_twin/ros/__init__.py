@@ -1,0 +1,1 @@
+"""The ROS 2 glue: message <-> numpy conversions, the twin node and the sim node (rclpy)."""

@@ -1,0 +1,119 @@
+"""Message <-> numpy conversions and QoS helpers shared by the nodes (no physics here)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time as TimeMsg
+from geometry_msgs.msg import WrenchStamped
+from numpy.typing import NDArray
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from ..core.robot import JOINT_NAMES
+
+Array = NDArray[np.float64]
+
+
+def stamp_to_sec(stamp: TimeMsg) -> float:
+    """builtin_interfaces/Time -> seconds."""
+    return float(stamp.sec) + float(stamp.nanosec) * 1e-9
+
+
+def sec_to_stamp(t: float) -> TimeMsg:
+    """Seconds -> builtin_interfaces/Time (nanosecond rounding, carry handled)."""
+    sec = math.floor(t)
+    nsec = round((t - sec) * 1e9)
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return TimeMsg(sec=int(sec), nanosec=int(nsec))
+
+
+class JointMapper:
+    """Maps JointState messages to chain-order arrays by joint name (cached per name list).
+
+    ``convert`` returns (q, dq) or a reason string when the message cannot be used:
+    a UR5e joint missing, or name/position/velocity lengths that disagree. Extra
+    joints are ignored.
+    """
+
+    def __init__(self, joint_names: Sequence[str] = JOINT_NAMES) -> None:
+        self.joint_names = tuple(joint_names)
+        self._names: list[str] | None = None
+        self._perm: NDArray[np.intp] | None = None
+        self._missing: list[str] = []
+
+    def convert(self, msg: JointState) -> tuple[Array, Array] | str:
+        names = list(msg.name)
+        if names != self._names:
+            where = {n: k for k, n in enumerate(names)}
+            self._missing = [n for n in self.joint_names if n not in where]
+            self._perm = None if self._missing else np.array([where[n] for n in self.joint_names], dtype=np.intp)
+            self._names = names
+        if self._perm is None:
+            return f"joint_states lacks UR5e joint(s) {', '.join(self._missing)} (has {', '.join(names) or 'none'})"
+        n = len(names)
+        if len(msg.position) != n or len(msg.velocity) not in (0, n):
+            return f"joint_states name/position/velocity lengths disagree ({n}/{len(msg.position)}/{len(msg.velocity)})"
+        q = np.asarray(msg.position, dtype=float)[self._perm]
+        dq = np.asarray(msg.velocity, dtype=float)[self._perm] if len(msg.velocity) else np.zeros(6)
+        return q, dq
+
+
+def wrench_to_array(msg: WrenchStamped) -> Array:
+    """WrenchStamped -> [Fx, Fy, Fz, Tx, Ty, Tz]."""
+    f, t = msg.wrench.force, msg.wrench.torque
+    return np.array([f.x, f.y, f.z, t.x, t.y, t.z], dtype=float)
+
+
+def make_joint_state(t: float, names: Sequence[str], position: Array, velocity: Array) -> JointState:
+    """A JointState at time ``t`` [s] (effort zeros, as the driver's current field is not a torque)."""
+    msg = JointState()
+    msg.header.stamp = sec_to_stamp(t)
+    msg.name = list(names)
+    msg.position = [float(x) for x in position]
+    msg.velocity = [float(x) for x in velocity]
+    msg.effort = [0.0] * len(names)
+    return msg
+
+
+def make_wrench(t: float, frame_id: str, w: Array) -> WrenchStamped:
+    """A WrenchStamped at time ``t`` [s] from [F; T]."""
+    msg = WrenchStamped()
+    msg.header.stamp = sec_to_stamp(t)
+    msg.header.frame_id = frame_id
+    msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = (float(w[0]), float(w[1]), float(w[2]))
+    msg.wrench.torque.x, msg.wrench.torque.y, msg.wrench.torque.z = (float(w[3]), float(w[4]), float(w[5]))
+    return msg
+
+
+def qos_from_bag(profiles: Sequence[Mapping[str, Any]], default: QoSProfile) -> QoSProfile:
+    """The publisher QoS a bag recorded (rosbag2 offered_qos_profiles), like ``ros2 bag play``."""
+    if not profiles:
+        return default
+    p = profiles[0]
+
+    def enum(key: str, kind: Any, fallback: Any) -> Any:
+        # v9 metadata names the policy ("reliable"), older versions number it (1).
+        value = p.get(key)
+        if value is None:
+            return fallback
+        try:
+            return kind[str(value).upper()] if isinstance(value, str) else kind(int(value))
+        except (KeyError, TypeError, ValueError):
+            return fallback
+
+    reliability = enum("reliability", ReliabilityPolicy, default.reliability)
+    durability = enum("durability", DurabilityPolicy, default.durability)
+    history = enum("history", HistoryPolicy, default.history)
+    if reliability == ReliabilityPolicy.SYSTEM_DEFAULT:
+        reliability = default.reliability
+    if durability == DurabilityPolicy.SYSTEM_DEFAULT:
+        durability = default.durability
+    if history in (HistoryPolicy.SYSTEM_DEFAULT, HistoryPolicy.UNKNOWN):
+        history = HistoryPolicy.KEEP_LAST
+    depth = int(p.get("depth", default.depth) or default.depth)
+    return QoSProfile(history=history, depth=max(depth, 1), reliability=reliability, durability=durability)

@@ -1,0 +1,645 @@
+"""The twin node: joint states + FT wrench in; impulses, M*/I*, recommended feed and diagnostics out.
+
+Interface (DESIGN §3; names relative so a namespace or remap moves them):
+
+  in   joint_states_topic (/joint_states)                           sensor_msgs/JointState
+  in   wrench_topic (/force_torque_sensor_broadcaster/wrench)       geometry_msgs/WrenchStamped
+  out  ~/predicted_impulse, ~/measured_impulse                      geometry_msgs/WrenchStamped
+       (base_link; force = -F_hat n_v [N s], torque = -T_hat n_omega [N m s]: what the robot feels per chip)
+  out  ~/effective_inertia                                          geometry_msgs/InertiaStamped (m = M*, izz = I*)
+  out  ~/recommended_feed_rate                                      std_msgs/Float64 [m/s], latched
+  out  ~/run_result                                                 diagnostic_msgs/DiagnosticStatus, per run
+  out  /diagnostics                                                 diagnostic_msgs/DiagnosticArray
+  srv  ~/tare, ~/reset                                              std_srvs/Trigger
+
+Callbacks convert messages to numpy, call the core (``core.online``, ``core.store``,
+``core.recommend``) and convert back.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import InertiaStamped, WrenchStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import ok, try_shutdown
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+from std_srvs.srv import Trigger
+
+from ..core.errors import ModelError, TwinError
+from ..core.estimator import RunFacts
+from ..core.impulse import generalized_impulse
+from ..core.online import FinishedRun, OnlineEstimator, WindowImpulse
+from ..core.optimize import JointTorqueLimit, fit_linear
+from ..core.recommend import Recommendation, RecommendConfig, recommend_feed
+from ..core.robot import JOINT_NAMES, Payload
+from ..core.store import CalibrationStore, GroupKey, StoredRun, StoreError, extra_json
+from ..core.tool import load_tool_setup
+from .convert import JointMapper, sec_to_stamp, stamp_to_sec, wrench_to_array
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RESULTS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STREAM = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# Sensor data (best effort, volatile) with room for ~1 s of a 1 kHz stream: a Python
+# callback that stalls (GC pause, a busy machine, a fast replay) must not lose samples.
+SENSOR_IN = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
+DEFAULT_STORE = os.path.join("~", ".ros", "ur5e_impulse_twin", "calibration.sqlite")
+OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
+
+
+def _descriptor(
+    text: str, *, lo: float | None = None, hi: float | None = None, read_only: bool = False, integer: bool = False
+) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text, read_only=read_only)
+    if lo is not None and hi is not None:
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+    return d
+
+
+class TwinNode(Node):
+    """The digital twin of a UR5e machining cell (see the module docstring)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("twin_node", **kwargs)
+        drill = load_tool_setup("drilling")
+        p = drill.payload
+        params: list[tuple[str, Any, ParameterDescriptor]] = [
+            ("joint_states_topic", "/joint_states", _descriptor("joint states input topic", read_only=True)),
+            (
+                "wrench_topic",
+                "/force_torque_sensor_broadcaster/wrench",
+                _descriptor("FT wrench input topic (frame tool0_controller or tool0)", read_only=True),
+            ),
+            (
+                "store_path",
+                DEFAULT_STORE,
+                _descriptor("calibration store (SQLite); empty: none. '~' is the home directory", read_only=True),
+            ),
+            ("task", drill.task, _descriptor("drilling | milling")),
+            ("material", drill.material, _descriptor("workpiece material (groups the calibration runs)")),
+            ("spindle_rpm", drill.rpm, _descriptor("spindle speed [rpm]", lo=1.0, hi=100000.0)),
+            ("tool_diameter", drill.cutter.diameter, _descriptor("tool diameter [m]", lo=1e-4, hi=0.5)),
+            ("tool_teeth", drill.cutter.teeth, _descriptor("teeth / flutes", lo=1, hi=1000, integer=True)),
+            ("chip_radius", 0.0, _descriptor("chip radius [m]; 0: D/4 drilling, D/2 milling", lo=0.0, hi=0.25)),
+            ("tip_length", drill.cutter.tip_length, _descriptor("drill point length [m]", lo=0.0, hi=0.1)),
+            ("tool_mass", p.mass, _descriptor("payload below the sensor [kg]", lo=0.0, hi=20.0)),
+            ("tool_com", list(p.com), _descriptor("payload centre of mass in tool0 [m] (x, y, z)")),
+            ("tool_inertia", list(p.inertia), _descriptor("payload principal inertia about its CoM [kg m^2]")),
+            ("tcp_offset", list(p.tcp), _descriptor("TCP offset from tool0 [m] (x, y, z)")),
+            ("feed_direction", [0.0, -1.0, 0.0], _descriptor("milling feed direction, world (x, y, z)")),
+            ("robot_model", "free", _descriptor("free: the UR5e feeds | rigid: a feed mechanism (give feed_rate)")),
+            (
+                "feed_rate",
+                drill.feed_rate,
+                _descriptor("commanded feed [m/s] (rigid runs; first recommendation)", lo=1e-6, hi=0.1),
+            ),
+            ("feed_min", 2e-4, _descriptor("lowest feed to recommend [m/s]", lo=1e-6, hi=0.1)),
+            ("feed_max", 8e-4, _descriptor("highest feed to recommend [m/s]", lo=1e-6, hi=0.1)),
+            ("beta", 1.0, _descriptor("eq-24 priority of M*, I* over task time", lo=0.0, hi=1000.0)),
+            ("thickness", drill.thickness, _descriptor("plate thickness of the job [m]", lo=1e-5, hi=1.0)),
+            ("cut_length", 0.010, _descriptor("milling: cut length of the job [m]", lo=1e-5, hi=10.0)),
+            ("force_limit", drill.force_range, _descriptor("force limit [N] (sensor range)", lo=0.1, hi=1e5)),
+            ("torque_limit", drill.torque_range, _descriptor("torque limit [N m] (sensor range)", lo=0.001, hi=1e4)),
+            ("sensor_gravity", True, _descriptor("the sensor sees the tool weight (external FT sensor)")),
+            ("contact_force", 1.0, _descriptor("force along the feed that starts a run [N]", lo=0.01, hi=1000.0)),
+            ("stale_timeout", 0.5, _descriptor("inputs older than this are STALE [s]", lo=0.01, hi=60.0)),
+            ("diagnostics_period", 1.0, _descriptor("diagnostics period [s]", lo=0.05, hi=60.0, read_only=True)),
+            ("manipulability_threshold", 1e-3, _descriptor("near-singular below this |det J|", lo=0.0, hi=1.0)),
+        ]
+        for name, value, desc in params:
+            self.declare_parameter(name, value, desc)
+        self._config = self._read_config({})
+        self._facts = self._config_facts(self._config)
+        self._group = self._config_group(self._config)
+        self._recommendation: Recommendation | None = None
+        self._mapper = JointMapper()
+        self.counters = {
+            "wrench_received": 0,
+            "joint_states_received": 0,
+            "nan_samples": 0,
+            "ignored_joint_states": 0,
+            "runs": 0,
+            "rejected_runs": 0,
+            "windows": 0,
+        }
+        self._last_input: dict[str, float] = {}
+        self._last_estimate: FinishedRun | None = None
+        self._last_warning = ""
+        self.store: CalibrationStore | None = None
+        self.store_error = ""
+        self._memory: list[StoredRun] = []
+        self._open_store(self.get_parameter("store_path").value)
+        self.online = OnlineEstimator(
+            self._facts,
+            environment=self._environment,
+            contact_force=self._config["contact_force"],
+            near_singular=self._config["manipulability_threshold"],
+        )
+        self.add_on_set_parameters_callback(self._on_parameters)
+
+        self.pub_pred = self.create_publisher(WrenchStamped, "~/predicted_impulse", STREAM)
+        self.pub_meas = self.create_publisher(WrenchStamped, "~/measured_impulse", STREAM)
+        self.pub_inertia = self.create_publisher(InertiaStamped, "~/effective_inertia", LATCHED)
+        self.pub_feed = self.create_publisher(Float64, "~/recommended_feed_rate", LATCHED)
+        self.pub_result = self.create_publisher(DiagnosticStatus, "~/run_result", RESULTS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, self.get_parameter("joint_states_topic").value, self._on_joints, SENSOR_IN)
+        self.create_subscription(WrenchStamped, self.get_parameter("wrench_topic").value, self._on_wrench, SENSOR_IN)
+        self.create_service(Trigger, "~/tare", self._on_tare)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
+        self._update_recommendation()
+        self.get_logger().info(
+            f"twin ready: {self._facts.task} {self._config['material']} at {self._facts.rpm:g} rpm, robot "
+            f"{self._facts.robot}, store {self.store.path if self.store else 'none (' + self.store_error + ')'}"
+        )
+
+    # ------------------------------------------------------------ configuration
+
+    def _read_config(self, changes: dict[str, Any]) -> dict[str, Any]:
+        names = [
+            "task",
+            "material",
+            "spindle_rpm",
+            "tool_diameter",
+            "tool_teeth",
+            "chip_radius",
+            "tip_length",
+            "tool_mass",
+            "tool_com",
+            "tool_inertia",
+            "tcp_offset",
+            "feed_direction",
+            "robot_model",
+            "feed_rate",
+            "feed_min",
+            "feed_max",
+            "beta",
+            "thickness",
+            "cut_length",
+            "force_limit",
+            "torque_limit",
+            "sensor_gravity",
+            "contact_force",
+            "stale_timeout",
+            "manipulability_threshold",
+        ]
+        cfg = {n: self.get_parameter(n).value for n in names}
+        cfg.update(changes)
+        return cfg
+
+    @staticmethod
+    def _config_facts(cfg: dict[str, Any]) -> RunFacts:
+        for key in ("tool_com", "tool_inertia", "tcp_offset", "feed_direction"):
+            if len(cfg[key]) != 3:
+                raise ModelError(f"{key} needs three values (got {len(cfg[key])})")
+        payload = Payload(
+            mass=float(cfg["tool_mass"]),
+            com=tuple(float(x) for x in cfg["tool_com"]),  # type: ignore[arg-type]
+            inertia=tuple(float(x) for x in cfg["tool_inertia"]),  # type: ignore[arg-type]
+            tcp=tuple(float(x) for x in cfg["tcp_offset"]),  # type: ignore[arg-type]
+        )
+        task = str(cfg["task"])
+        length = cfg["thickness"] + cfg["tip_length"] if task == "drilling" else cfg["cut_length"]
+        facts = RunFacts(
+            task=task,
+            rpm=float(cfg["spindle_rpm"]),
+            teeth=int(cfg["tool_teeth"]),
+            diameter=float(cfg["tool_diameter"]),
+            chip_radius=None if cfg["chip_radius"] <= 0.0 else float(cfg["chip_radius"]),
+            tip_length=float(cfg["tip_length"]),
+            robot=str(cfg["robot_model"]),
+            feed_rate=float(cfg["feed_rate"]),
+            feed_direction=tuple(float(x) for x in cfg["feed_direction"]) if task == "milling" else None,  # type: ignore[arg-type]
+            payload=payload,
+            material=str(cfg["material"]),
+            thickness=float(cfg["thickness"]),
+            task_length=float(length),
+            sensor_gravity=bool(cfg["sensor_gravity"]),
+            force_range=float(cfg["force_limit"]),
+            torque_range=float(cfg["torque_limit"]),
+        )
+        _ = facts.cutter  # validates diameter / teeth / chip radius
+        facts.process(facts.feed_rate or 1e-4)
+        RecommendConfig(float(cfg["feed_min"]), float(cfg["feed_max"]), float(cfg["beta"]), float(length))
+        return facts
+
+    @staticmethod
+    def _config_group(cfg: dict[str, Any]) -> GroupKey:
+        return GroupKey(
+            str(cfg["task"]),
+            str(cfg["material"]),
+            float(cfg["spindle_rpm"]),
+            int(cfg["tool_teeth"]),
+            float(cfg["tool_diameter"]),
+        )
+
+    def _on_parameters(self, params: Sequence[Parameter]) -> SetParametersResult:
+        changes = {p.name: p.value for p in params}
+        try:
+            cfg = self._read_config(changes)
+            facts = self._config_facts(cfg)
+        except (TwinError, TypeError, ValueError) as exc:
+            reason = f"refused: {exc}"
+            self.get_logger().warning(f"parameter update {sorted(changes)} {reason}")
+            return SetParametersResult(successful=False, reason=reason)
+        self._config, self._facts, self._group = cfg, facts, self._config_group(cfg)
+        self.online.contact_force = float(cfg["contact_force"])
+        self.online._near_singular = float(cfg["manipulability_threshold"])
+        self.online.set_facts(facts)
+        self._update_recommendation()
+        return SetParametersResult(successful=True)
+
+    # ------------------------------------------------------------ store & recommendation
+
+    def _open_store(self, path: str) -> None:
+        if not path:
+            self.store_error = "store_path is empty: runs are not persisted"
+            return
+        try:
+            self.store = CalibrationStore(os.path.expanduser(path))
+        except StoreError as exc:
+            self.store, self.store_error = None, f"{exc}; running without persistence"
+            self.get_logger().error(self.store_error)
+
+    def _group_runs(self) -> list[StoredRun]:
+        runs = [r for r in self._memory if r.group == self._group]
+        if self.store is not None:
+            try:
+                return self.store.runs(self._group) + runs
+            except StoreError as exc:
+                self.store_error = str(exc)
+        return runs
+
+    def _environment(self, feed: float) -> tuple[float, float] | None:
+        runs = self._group_runs()
+        if not runs:
+            return None
+        feeds = [r.feed_rate for r in runs]
+        if max(feeds) - min(feeds) < 1e-9 * max(feeds):
+            return runs[-1].effective_mass, runs[-1].effective_inertia
+        m = float(fit_linear(feeds, [r.effective_mass for r in runs])(feed))
+        i = float(fit_linear(feeds, [r.effective_inertia for r in runs])(feed))
+        return (m, i) if m > 0 and i > 0 else None
+
+    def _joint_limit(self) -> JointTorqueLimit | None:
+        q = self.online._q
+        if q is None:
+            return None
+        st = self.online.model.state(q)
+        return JointTorqueLimit.from_jacobian(
+            st.jacobian,
+            self.online._n_v,
+            self.online._n_w,
+            self.online.model.gravity_torque(q),
+            self.online.model.effort_limit,
+            JOINT_NAMES,
+        )
+
+    def _update_recommendation(self) -> None:
+        cfg = self._config
+        rc = RecommendConfig(
+            f_min=float(cfg["feed_min"]),
+            f_max=float(cfg["feed_max"]),
+            beta=float(cfg["beta"]),
+            task_length=float(self._facts.task_length or 0.01),
+            force_max=float(cfg["force_limit"]),
+            torque_max=float(cfg["torque_limit"]),
+            default_feed=float(cfg["feed_rate"]),
+        )
+        rec = recommend_feed(self._group_runs(), rc, self._joint_limit())
+        self._recommendation = rec
+        self.pub_feed.publish(Float64(data=float(rec.feed_rate)))
+        self.get_logger().info(f"recommended feed {rec.feed_rate * 1000:.4g} mm/s ({rec.reason}; {rec.runs} runs)")
+
+    # ------------------------------------------------------------ callbacks
+
+    def _on_joints(self, msg: JointState) -> None:
+        self.counters["joint_states_received"] += 1
+        self._last_input["joints"] = self.get_clock().now().nanoseconds * 1e-9
+        got = self._mapper.convert(msg)
+        if isinstance(got, str):
+            self.counters["ignored_joint_states"] += 1
+            self.get_logger().warning(got, throttle_duration_sec=5.0)
+            return
+        q, dq = got
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
+            self.counters["nan_samples"] += 1
+            return
+        self.online.add_joints(stamp_to_sec(msg.header.stamp), q, dq)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        self.counters["wrench_received"] += 1
+        self._last_input["wrench"] = self.get_clock().now().nanoseconds * 1e-9
+        w = wrench_to_array(msg)
+        if not np.all(np.isfinite(w)):
+            self.counters["nan_samples"] += 1
+            return
+        frame = msg.header.frame_id if msg.header.frame_id in ("tool0", "tool0_controller") else "tool0_controller"
+        for event in self.online.add_wrench(stamp_to_sec(msg.header.stamp), w, frame):
+            if isinstance(event, WindowImpulse):
+                self._publish_window(event)
+            else:
+                self._finish_run(event)
+
+    def _impulse_msg(self, t: float, lin: float, ang: float, n_v: np.ndarray, n_w: np.ndarray) -> WrenchStamped:
+        out = WrenchStamped()
+        out.header.stamp = sec_to_stamp(t)
+        out.header.frame_id = "base_link"
+        f, tq = -lin * n_v, -ang * n_w
+        out.wrench.force.x, out.wrench.force.y, out.wrench.force.z = (float(f[0]), float(f[1]), float(f[2]))
+        out.wrench.torque.x, out.wrench.torque.y, out.wrench.torque.z = (float(tq[0]), float(tq[1]), float(tq[2]))
+        return out
+
+    def _publish_window(self, w: WindowImpulse) -> None:
+        self.counters["windows"] += 1
+        self.pub_meas.publish(self._impulse_msg(w.end, w.linear_impulse, w.angular_impulse, w.n_v, w.n_omega))
+        if w.predicted_linear is not None and w.predicted_angular is not None:
+            self.pub_pred.publish(self._impulse_msg(w.end, w.predicted_linear, w.predicted_angular, w.n_v, w.n_omega))
+
+    def _finish_run(self, run: FinishedRun) -> None:
+        self._last_estimate = run
+        est = run.estimate
+        if est is None:
+            self.counters["rejected_runs"] += 1
+            self.get_logger().warning(f"run not estimated: {run.error}")
+            self._publish_result(run, None)
+            return
+        self.counters["runs"] += 1
+        prior = self._predict_run(est)  # eq 23 from what was known before this run
+        f = run.facts
+        stored = StoredRun(
+            task=f.task,
+            material=f.material,
+            rpm=f.rpm,
+            teeth=f.teeth,
+            diameter=f.diameter,
+            robot=f.robot,
+            feed_rate=est.feed_rate,
+            effective_mass=est.effective_mass,
+            effective_mass_std=est.effective_mass_std,
+            effective_inertia=est.effective_inertia,
+            effective_inertia_std=est.effective_inertia_std,
+            linear_impulse=est.linear_impulse,
+            angular_impulse=est.angular_impulse,
+            mean_force=est.mean_force,
+            mean_torque=est.mean_torque,
+            chip_windows=est.chip_windows,
+            source="live",
+            extra=extra_json(
+                start=run.start,
+                end=run.end,
+                manipulability=est.manipulability,
+                mass_conditioning=est.mass_conditioning,
+                notes=list(est.notes),
+            ),
+        )
+        if self.store is not None:
+            try:
+                self.store.add(stored)
+            except StoreError as exc:
+                self.store_error = f"{exc}; the run is kept in memory only"
+                self.get_logger().error(self.store_error)
+                self._memory.append(stored)
+        else:
+            self._memory.append(stored)
+        inertia = InertiaStamped()
+        inertia.header.stamp = sec_to_stamp(run.end)
+        inertia.header.frame_id = "tool0_controller"
+        inertia.inertia.m = float(est.effective_mass)
+        inertia.inertia.izz = float(est.effective_inertia)
+        self.pub_inertia.publish(inertia)
+        self._update_recommendation()
+        self._publish_result(run, stored, prior)
+        self.get_logger().info(
+            f"run {self.counters['runs']}: feed {est.feed_rate * 1000:.4g} mm/s, M* {est.effective_mass:.4g} "
+            f"± {est.effective_mass_std:.2g} kg, I* {est.effective_inertia:.4g} ± {est.effective_inertia_std:.2g} "
+            f"kg m^2 over {est.chip_windows} chip windows"
+        )
+
+    def _predict_run(self, est: Any) -> tuple[float, float] | None:
+        """Predicted impulse per chip of a finished run from the M*, I* known before it (eq 23)."""
+        env = self._environment(est.feed_rate)
+        if env is None:
+            return None
+        try:
+            sol = generalized_impulse(est.robot_term, est.chip_speed, est.angular_speed, env[0], env[1])
+        except ModelError:
+            return None
+        return sol.linear_impulse, sol.angular_impulse
+
+    def _publish_result(
+        self, run: FinishedRun, stored: StoredRun | None, prior: tuple[float, float] | None = None
+    ) -> None:
+        status = DiagnosticStatus()
+        status.name = f"{self.get_fully_qualified_name()}: run"
+        status.hardware_id = "ur5e"
+        est = run.estimate
+        values: dict[str, Any] = {
+            "start": run.start,
+            "end": run.end,
+            "task": run.facts.task,
+            "rpm": run.facts.rpm,
+            "robot": run.facts.robot,
+        }
+        if est is None:
+            status.level, status.message = WARN, f"run not estimated: {run.error}"
+        else:
+            status.level, status.message = OK, "run estimated"
+            env = self._environment(est.feed_rate)
+            values.update(
+                feed_rate=est.feed_rate,
+                effective_mass=est.effective_mass,
+                effective_mass_std=est.effective_mass_std,
+                effective_inertia=est.effective_inertia,
+                effective_inertia_std=est.effective_inertia_std,
+                measured_linear_impulse=est.linear_impulse,
+                measured_angular_impulse=est.angular_impulse,
+                chip_windows=est.chip_windows,
+                mean_force=est.mean_force,
+                mean_torque=est.mean_torque,
+                trend_effective_mass=env[0] if env else math.nan,
+                trend_effective_inertia=env[1] if env else math.nan,
+                predicted_linear_impulse=prior[0] if prior else math.nan,
+                predicted_angular_impulse=prior[1] if prior else math.nan,
+            )
+        rec = self._recommendation
+        if rec is not None:
+            values["recommended_feed_rate"] = rec.feed_rate
+            values["recommendation"] = rec.reason
+        status.values = [KeyValue(key=k, value=repr(v) if isinstance(v, float) else str(v)) for k, v in values.items()]
+        self.pub_result.publish(status)
+
+    def _on_tare(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        response.success = self.online.tare()
+        response.message = "tared" if response.success else "cannot tare while the tool is in contact (or no data yet)"
+        return response
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.online.reset()
+        response.success, response.message = True, "estimator reset (stored runs kept)"
+        return response
+
+    # ------------------------------------------------------------ diagnostics
+
+    def _status(self, name: str, level: bytes, message: str, **values: Any) -> DiagnosticStatus:
+        s = DiagnosticStatus(
+            level=level, name=f"{self.get_fully_qualified_name()}: {name}", message=message, hardware_id="ur5e"
+        )
+        s.values = [KeyValue(key=k, value=f"{v:.6g}" if isinstance(v, float) else str(v)) for k, v in values.items()]
+        return s
+
+    def diagnostics(self) -> list[DiagnosticStatus]:
+        """The node's health, as published on /diagnostics."""
+        now = self.get_clock().now().nanoseconds * 1e-9
+        timeout = float(self._config["stale_timeout"])
+        stale = [k for k in ("wrench", "joints") if now - self._last_input.get(k, -math.inf) > timeout]
+        topics = {
+            "wrench": self.get_parameter("wrench_topic").value,
+            "joints": self.get_parameter("joint_states_topic").value,
+        }
+        inputs = self._status(
+            "inputs",
+            STALE if stale else OK,
+            ("no data on " + ", ".join(topics[k] for k in stale)) if stale else "receiving",
+            **self.counters,
+        )
+        on = self.online
+        last = self._last_estimate
+        est_values: dict[str, Any] = {
+            "phase": on.phase,
+            "bias_force": on.bias[:3].tolist() if on.bias is not None else "unknown",
+            "noise": on.noise,
+        }
+        if last is not None and last.estimate is not None:
+            est_values.update(
+                effective_mass=last.estimate.effective_mass,
+                effective_mass_std=last.estimate.effective_mass_std,
+                effective_inertia=last.estimate.effective_inertia,
+                effective_inertia_std=last.estimate.effective_inertia_std,
+            )
+        estimator = self._status("estimator", OK, f"{on.phase}, {self.counters['runs']} runs", **est_values)
+        force_lim, torque_lim = float(self._config["force_limit"]), float(self._config["torque_limit"])
+        f_margin, t_margin = force_lim - abs(on.force), torque_lim - abs(on.torque)
+        level, msg = OK, "within limits"
+        limit_values: dict[str, Any] = {
+            "force": on.force,
+            "force_margin": f_margin,
+            "torque": on.torque,
+            "torque_margin": t_margin,
+        }
+        jl = self._joint_limit()
+        if jl is not None:
+            margin, joint = jl.margin(max(on.force, 0.0), max(on.torque, 0.0))
+            limit_values.update(joint_torque_margin=margin, limiting_joint=joint)
+            if margin < 0:
+                level, msg = ERROR, f"joint torque limit exceeded at {joint}"
+        if f_margin < 0 or t_margin < 0:
+            level, msg = ERROR, "force/torque limit exceeded"
+        elif level == OK and (f_margin < 0.2 * force_lim or t_margin < 0.2 * torque_lim):
+            level, msg = WARN, "force/torque within 20 % of the limit"
+        limits = self._status("limits", level, msg, **limit_values)
+        pose_level, pose_msg, w = OK, "no pose yet", math.nan
+        if on._q is not None:
+            w = on.model.manipulability(on._q)
+            near = w < float(self._config["manipulability_threshold"])
+            pose_level, pose_msg = (WARN, "near-singular: predictions withheld") if near else (OK, "well conditioned")
+        pose = self._status("pose", pose_level, pose_msg, manipulability=w)
+        store = self._status(
+            "calibration store",
+            OK if self.store is not None and not self.store_error else ERROR,
+            self.store_error or "persisting runs",
+            path=self.store.path if self.store else str(self.get_parameter("store_path").value),
+            runs_in_group=len(self._group_runs()),
+        )
+        rec = self._recommendation
+        recommendation = self._status(
+            "recommendation",
+            ERROR if rec is not None and rec.reason == "infeasible" else OK,
+            "none" if rec is None else f"{rec.feed_rate * 1000:.4g} mm/s ({rec.reason})",
+            feed_rate=rec.feed_rate if rec else math.nan,
+            runs=rec.runs if rec else 0,
+            note=rec.note if rec else "",
+        )
+        return [inputs, estimator, limits, pose, store, recommendation]
+
+    def _publish_diagnostics(self) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = self.diagnostics()
+        self.pub_diag.publish(arr)
+
+    def destroy_node(self) -> None:
+        if self.store is not None:
+            self.store.close()
+        super().destroy_node()
+
+
+def make_executor() -> Executor:
+    """The executor the nodes spin on: ``UR5E_TWIN_EXECUTOR`` = single (default) or events.
+
+    rclpy's EventsExecutor (experimental in Jazzy) receives more messages per second,
+    but in rclpy 7.1 its ``spin()`` does not fire timers (the diagnostics) nor return
+    on SIGINT, so the default is the SingleThreadedExecutor.
+    """
+    if os.environ.get("UR5E_TWIN_EXECUTOR", "single") == "events":
+        from rclpy.experimental.events_executor import EventsExecutor
+
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Entry point of ``twin_node`` (``ros2 run ur5e_impulse_twin twin_node``)."""
+    if args is None:
+        args = sys.argv
+    if any(a in ("-h", "--help") for a in args[1:]) and "--ros-args" not in args:
+        print(
+            "usage: twin_node [--ros-args -p name:=value ... --params-file config/twin_node.yaml]\n\n"
+            "The ur5e_impulse_twin twin node: subscribes to /joint_states and\n"
+            "/force_torque_sensor_broadcaster/wrench, publishes ~/predicted_impulse, ~/measured_impulse,\n"
+            "~/effective_inertia, ~/recommended_feed_rate (latched), ~/run_result and /diagnostics;\n"
+            "services ~/tare, ~/reset. Parameters: see config/twin_node.yaml."
+        )
+        return 0
+    rclpy.init(args=list(args))
+    node = None
+    try:
+        node = TwinNode()
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except RuntimeError as exc:
+        # A message being taken while SIGINT shuts the context down: a shutdown, not a crash.
+        if ok():
+            raise
+        print(f"twin_node: stopped while receiving ({exc})", file=sys.stderr)
+    except TwinError as exc:
+        print(f"twin_node: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
