@@ -29,6 +29,14 @@ def _exe(name: str) -> str:
     return str(found) if found.exists() else (shutil.which(name) or name)
 
 
+def _node_args(exe: str, **params: object) -> list[str]:
+    """The executable with ``--ros-args -p name:=value ...``."""
+    out = [_exe(exe), "--ros-args"]
+    for name, value in params.items():
+        out += ["-p", f"{name}:={value}"]
+    return out
+
+
 def _start(args: list[str], log: Path) -> subprocess.Popen[bytes]:
     env = dict(os.environ)  # conftest: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and our ROS_DOMAIN_ID
     fh = log.open("wb")
@@ -66,18 +74,7 @@ def test_sim_and_twin_executables_estimate_a_bundled_bag(tmp_path: Path) -> None
             first = Collector(node, Float64, "/twin_node/recommended_feed_rate", LATCHED)
             assert spin_until(ex, lambda: len(first.messages) > 0, 30.0), (tmp_path / "twin.log").read_text()
             sim = _start(
-                [
-                    _exe("sim_node"),
-                    "--ros-args",
-                    "-p",
-                    "mode:=bag",
-                    "-p",
-                    f"bags:=[{bag}]",
-                    "-p",
-                    "rate:=1.5",
-                    "-p",
-                    "wait_for_subscribers:=1",
-                ],
+                _node_args("sim_node", mode="bag", bags=f"[{bag}]", rate=1.5, wait_for_subscribers=1),
                 tmp_path / "sim.log",
             )
             assert spin_until(ex, lambda: len(results.messages) >= 1, 60.0), (tmp_path / "sim.log").read_text() + (
@@ -149,28 +146,18 @@ def test_closed_loop_converges_within_six_holes(tmp_path: Path) -> None:
             first = Collector(node, Float64, "/twin_node/recommended_feed_rate", LATCHED)
             assert spin_until(ex, lambda: len(first.messages) > 0, 30.0), (tmp_path / "twin.log").read_text()
             sim = _start(
-                [
-                    _exe("sim_node"),
-                    "--ros-args",
-                    "-p",
-                    "mode:=live",
-                    "-p",
-                    "holes:=6",
-                    "-p",
-                    "thickness:=0.004",
-                    "-p",
-                    "follow_recommendation:=true",
-                    "-p",
-                    "rate:=3.0",
-                    "-p",
-                    "gap:=3.0",
-                    "-p",
-                    "seed:=77",
-                    "-p",
-                    "feeds:=[0.0002]",
-                    "-p",
-                    "wait_for_subscribers:=1",
-                ],
+                _node_args(
+                    "sim_node",
+                    mode="live",
+                    holes=6,
+                    thickness=0.004,
+                    follow_recommendation="true",
+                    rate=3.0,
+                    gap=3.0,
+                    seed=77,
+                    feeds="[0.0002]",
+                    wait_for_subscribers=1,
+                ),
                 tmp_path / "sim.log",
             )
             assert spin_until(ex, lambda: len(results.messages) >= 6, 150.0), (tmp_path / "sim.log").read_text()[
