@@ -5,10 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ur5e_impulse_twin.core.config import load_config
+from ur5e_impulse_twin.core.errors import ModelError
 from ur5e_impulse_twin.core.impulse import generalized_impulse, impulse_directions, invert_impulse, robot_term
 from ur5e_impulse_twin.core.optimize import FeedTrial, TimeModel, optimize_feed
 from ur5e_impulse_twin.core.process import Cutter, Process
@@ -16,7 +18,8 @@ from ur5e_impulse_twin.core.robot import Payload, UR5eModel
 
 angles = st.floats(-math.pi, math.pi, allow_nan=False)
 q_strategy = st.lists(angles, min_size=6, max_size=6)
-SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# Derandomized: CI sees the same examples every run (a found counterexample becomes a fixed test case).
+SETTINGS = settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 DESCRIPTION = load_config("ur5e")
 
 
@@ -68,7 +71,12 @@ def test_impulses_finite_and_inversion_round_trips(
     # D = n_e Lambda_r^-1 n_e^T + diag(1/M*, 1/I*) is positive definite: a unique, finite solution.
     # (Coupling through V may push one impulse above its rigid-robot value, so no bound on that.)
     assert np.linalg.eigvalsh(sol.system)[0] > 0.0
-    if sol.condition < 1e8:
+    if sol.linear_impulse <= 0.0 or sol.angular_impulse <= 0.0:
+        # Strong coupling (V) can reverse one impulse near a singularity: the inversion refuses
+        # such a "measurement" with a clear error instead of returning a garbage M*, I*.
+        with pytest.raises(ModelError):
+            invert_impulse(d_r, sol.linear_impulse, sol.angular_impulse, kin.chip_speed, kin.angular_speed)
+    elif sol.condition < 1e8:
         est = invert_impulse(d_r, sol.linear_impulse, sol.angular_impulse, kin.chip_speed, kin.angular_speed)
         assert math.isclose(est.effective_mass, m_star, rel_tol=1e-6)
         assert math.isclose(est.effective_inertia, i_star, rel_tol=1e-6)
