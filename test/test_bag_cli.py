@@ -37,6 +37,8 @@ from ur5e_impulse_twin.bag.writer import DRIVER_QOS, write_run_bag
 from ur5e_impulse_twin.cli import main
 from ur5e_impulse_twin.core.synth import SynthRun, default_spec, synthesize_run
 
+from bag_helpers import downgrade_metadata, edit_metadata
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / ".venv" / "bin" / "ur5e-twin"
 REAL = Path(__file__).resolve().parents[2] / "shared" / "bags_real"
@@ -241,30 +243,6 @@ def write_bag(
         for t, topic, msg in messages:
             writer.write(connections[topic], t, JAZZY.serialize_cdr(msg, msg.__msgtype__))
     return path
-
-
-def edit_metadata(bag: Path, edit: Callable[[dict[str, Any]], None]) -> None:
-    metafile = bag / "metadata.yaml"
-    doc = yaml.safe_load(metafile.read_text())
-    edit(doc["rosbag2_bagfile_information"])
-    metafile.write_text(yaml.safe_dump(doc))
-
-
-def downgrade_metadata(bag: Path, version: int) -> None:
-    """Rewrite a version-8 metadata.yaml as rosbag2 wrote it in ``version`` (4-7): drop the newer keys."""
-
-    def edit(info: dict[str, Any]) -> None:
-        info["version"] = version
-        info.pop("ros_distro", None)
-        if version < 7:
-            for topic in info["topics_with_message_count"]:
-                topic["topic_metadata"].pop("type_description_hash", None)
-        if version < 6:
-            info.pop("custom_data", None)
-        if version < 5:
-            info.pop("files", None)
-
-    edit_metadata(bag, edit)
 
 
 def combine(parts: Sequence[Path], split: Path) -> Path:

@@ -32,6 +32,8 @@ from ur5e_impulse_twin.bag import (
 )
 from ur5e_impulse_twin.core.errors import TwinError
 
+from bag_helpers import downgrade_metadata, edit_metadata
+
 REAL = Path(__file__).resolve().parents[2] / "shared" / "bags_real"
 WBAG = REAL / "rosbag2__rosbag2_py_test_resources_mcap_wbag"
 CDR_TEST = REAL / "rosbag2__rosbag2_tests_resources_mcap_cdr_test"
@@ -147,30 +149,6 @@ def write_bag(
     if version < 8:
         downgrade_metadata(path, version)
     return Written(path, written)
-
-
-def edit_metadata(path: Path, edit: Callable[[dict[str, Any]], None]) -> None:
-    metafile = path / "metadata.yaml"
-    doc = yaml.safe_load(metafile.read_text())
-    edit(doc["rosbag2_bagfile_information"])
-    metafile.write_text(yaml.safe_dump(doc))
-
-
-def downgrade_metadata(path: Path, version: int) -> None:
-    """Rewrite a version-8 metadata.yaml as rosbag2 wrote it in ``version`` (4-7): drop the newer keys."""
-
-    def edit(info: dict[str, Any]) -> None:
-        info["version"] = version
-        info.pop("ros_distro", None)
-        if version < 7:
-            for topic in info["topics_with_message_count"]:
-                topic["topic_metadata"].pop("type_description_hash", None)
-        if version < 6:
-            info.pop("custom_data", None)
-        if version < 5:
-            info.pop("files", None)
-
-    edit_metadata(path, edit)
 
 
 def assert_joint_state(msg: Any, k: int) -> None:

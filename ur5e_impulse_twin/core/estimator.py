@@ -138,9 +138,7 @@ class RunFacts:
                 torque_range=num("torque_range", 10.0),
                 ground_truth=data.get("ground_truth"),
             )
-        except EstimationError as exc:
-            raise EstimationError(f"{where}: {exc}") from None
-        except ModelError as exc:
+        except ModelError as exc:  # EstimationError included
             raise EstimationError(f"{where}: {exc}") from None
         except (TypeError, ValueError) as exc:
             raise EstimationError(f"{where}: malformed facts: {exc}") from None
@@ -216,8 +214,12 @@ class RunEstimate:
         return int(self.windows.full.sum())
 
 
-def _interp_rows(t: Array, tp: Array, fp: Array) -> Array:
-    return np.column_stack([np.interp(t, tp, fp[:, i]) for i in range(fp.shape[1])])
+def chips_per_window(rate: float, contact_time: float) -> int:
+    """Chips per window so that a window of k dt_c spans >= 4 samples at ``rate`` [Hz].
+
+    Milling's 0.5 ms chips at 1 kHz: 8 chips; drilling's 25 ms chips at 500 Hz: 1.
+    """
+    return max(1, math.ceil(4.0 / (rate * contact_time) - 1e-9))
 
 
 def _moving_average(x: Array, n: int) -> Array:
@@ -340,10 +342,10 @@ def estimate_run(signals: Signals, facts: RunFacts, model: UR5eModel | None = No
     }
 
     # --- chip windows (k chips each, so a window always spans several samples)
-    chips = max(1, math.ceil(4.0 / (rate * dt_c)))
+    chips = chips_per_window(rate, dt_c)
     length = chips * dt_c
     n_eng = int((exit_end - entry_start) // length)
-    starts = entry_start + length * np.arange(n_eng)
+    starts = np.asarray(entry_start + length * np.arange(n_eng), dtype=float)
     ends = starts + length
     cf, ct = _cumulative(wt, f_v), _cumulative(wt, t_w)
     lin = (np.interp(ends, wt, cf) - np.interp(starts, wt, cf)) / chips

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import ModelError
-from .estimator import EstimationError, RunEstimate, RunFacts, Signals, estimate_run
+from .estimator import EstimationError, RunEstimate, RunFacts, Signals, chips_per_window, estimate_run
 from .impulse import generalized_impulse, impulse_directions, robot_term
 from .robot import UR5eModel
 from .synth import GRAVITY
@@ -305,7 +305,7 @@ class OnlineEstimator:
         if times.size > 10:
             dt = float(np.median(np.diff(times)))
             rate = 1.0 / dt if dt > 0 else rate
-        return max(1, math.ceil(4.0 / (rate * self.contact_time) - 1e-9))
+        return chips_per_window(rate, self.contact_time)
 
     def _begin(self, start: float) -> None:
         # The bias tracked up to now has drifted with the first rising force: re-tare from
