@@ -26,10 +26,13 @@ twin_node:
     beta: 1.0
     thickness: 0.010               # m, the job's plate
     cut_length: 0.010              # m, milling job
-    force_limit: 300.0             # N, RFT76 range (UR5e built-in sensor: 50.0)
-    torque_limit: 10.0             # N m
+    sensor_force_range: 300.0      # N per axis, RFT76 (readings at 98 % are saturated)
+    sensor_torque_range: 10.0      # N m per axis
+    force_limit: 300.0             # N, eq-25 cutting force limit (at most the sensor range)
+    torque_limit: 10.0             # N m, eq-25 cutting torque limit
     sensor_gravity: true           # the sensor sees the tool's weight (external sensor)
     contact_force: 1.0             # N
     stale_timeout: 0.5             # s
     diagnostics_period: 1.0        # s
+    store_retry_period: 10.0       # s between attempts to reopen / rewrite a store that failed
     manipulability_threshold: 0.001

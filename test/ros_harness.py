@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import os
+import shutil
+import signal
+import subprocess
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -103,3 +108,137 @@ class Driver(Node):
                 sent += 1
             target = base + sent
             spin_until(executor, lambda target=target: received() >= target, timeout=5.0)  # type: ignore[misc]
+
+
+def values(status: Any) -> dict[str, str]:
+    """A DiagnosticStatus's key/values as a dict."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+class TwinRig:
+    """A twin node with a fake driver and a listener that keeps everything the twin says, on one executor."""
+
+    def __init__(self, context: Context, twin: Node, name: str = "") -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+        from geometry_msgs.msg import InertiaStamped
+        from rcl_interfaces.msg import Log
+        from std_msgs.msg import Float64
+
+        self.twin = twin
+        self.executor = SingleThreadedExecutor(context=context)
+        self.driver = Driver(context, f"fake_driver{name}")
+        self.listener = Node(f"listener{name}", context=context)
+        ns = twin.get_fully_qualified_name()
+        self.results = Collector(self.listener, DiagnosticStatus, f"{ns}/run_result", 50)
+        self.measured = Collector(self.listener, WrenchStamped, f"{ns}/measured_impulse", 500)
+        self.predicted = Collector(self.listener, WrenchStamped, f"{ns}/predicted_impulse", 500)
+        self.inertia = Collector(self.listener, InertiaStamped, f"{ns}/effective_inertia", LATCHED)
+        self.feed = Collector(self.listener, Float64, f"{ns}/recommended_feed_rate", LATCHED)
+        self.diagnostics = Collector(self.listener, DiagnosticArray, "/diagnostics", 100)
+        self.rosout = Collector(self.listener, Log, "/rosout", 1000)
+        self.events: list[tuple[str, Any]] = []  # feed and run results in the order they arrived
+        self.listener.create_subscription(Float64, f"{ns}/recommended_feed_rate", self._feed_event, LATCHED)
+        self.listener.create_subscription(DiagnosticStatus, f"{ns}/run_result", self._result_event, 50)
+        for n in (twin, self.driver, self.listener):
+            self.executor.add_node(n)
+        spin_until(self.executor, lambda: self.driver.count_subscribers("/force_torque_sensor_broadcaster/wrench") > 0)
+
+    def _feed_event(self, msg: Any) -> None:
+        self.events.append(("feed", msg.data))
+
+    def _result_event(self, msg: Any) -> None:
+        self.events.append(("result", msg))
+
+    def received(self) -> int:
+        c = self.twin.counters  # type: ignore[attr-defined]
+        return int(c["wrench_received"] + c["joint_states_received"])
+
+    def play(self, msgs: list[tuple[float, Any, Any]], *, results: int | None = None) -> None:
+        """Publish ``msgs`` with no drops; then wait for ``results`` run results in all (if given)."""
+        self.driver.play(self.executor, msgs, self.received)
+        if results is not None:
+            assert spin_until(self.executor, lambda: len(self.results.messages) >= results, 10.0)
+        self.spin(0.2)
+
+    def spin(self, seconds: float) -> None:
+        spin_until(self.executor, lambda: False, seconds)
+
+    def status(self, name: str) -> Any:
+        """The twin's latest /diagnostics status ``name`` (e.g. "inputs")."""
+        for arr in reversed(self.diagnostics.messages):
+            for s in arr.status:
+                if s.name.endswith(f": {name}"):
+                    return s
+        raise AssertionError(f"no /diagnostics status {name!r} yet")
+
+    def warnings(self, fragment: str) -> list[str]:
+        """The twin's /rosout warnings and errors that contain ``fragment``."""
+        name = self.twin.get_name()
+        return [
+            m.msg for m in self.rosout.messages if m.name.endswith(name) and _level(m.level) >= 30 and fragment in m.msg
+        ]
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.driver.destroy_node()
+        self.listener.destroy_node()
+
+
+def _level(level: Any) -> int:
+    return level[0] if isinstance(level, bytes) else int(level)
+
+
+BIN = Path(sys.executable).parent
+
+
+def exe(name: str) -> str:
+    """The installed executable ``name`` (next to this Python, else on PATH)."""
+    found = BIN / name
+    return str(found) if found.exists() else (shutil.which(name) or name)
+
+
+def node_args(executable: str, **params: object) -> list[str]:
+    """The executable with ``--ros-args -p name:=value ...``."""
+    out = [exe(executable), "--ros-args"]
+    for name, value in params.items():
+        out += ["-p", f"{name}:={value}"]
+    return out
+
+
+def start_process(
+    args: list[str], log: Path, env: dict[str, str] | None = None, cwd: Path | None = None
+) -> subprocess.Popen[bytes]:
+    """Start a node process, stdout and stderr into ``log`` (conftest's LOCALHOST and domain inherited)."""
+    fh = log.open("wb")
+    return subprocess.Popen(args, env=env or dict(os.environ), stdout=fh, stderr=subprocess.STDOUT, cwd=cwd)
+
+
+def stop_process(p: subprocess.Popen[bytes]) -> None:
+    """SIGINT, as Ctrl-C or ros2 launch would; kill after 10 s."""
+    if p.poll() is None:
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def drilling_run(feed: float, seed: int, robot: str = "free", start: float = 1.7e9, **spec: Any) -> SynthRun:
+    """A short synthetic drilling run (4 mm plate) at ``feed`` [m/s]."""
+    from ur5e_impulse_twin.core.synth import default_spec, synthesize_run
+
+    return synthesize_run(
+        default_spec("drilling", robot=robot, feed_rate=feed, thickness=0.004, seed=seed, start_time=start, **spec)
+    )
+
+
+def make_twin(context: Context, store: Path | str, **params: Any) -> Any:
+    """A TwinNode on ``context`` with its store at ``store`` and parameter overrides."""
+    from rclpy.parameter import Parameter
+
+    from ur5e_impulse_twin.ros.twin_node import TwinNode
+
+    overrides = [Parameter("store_path", value=str(store))]
+    overrides += [Parameter(k, value=v) for k, v in params.items()]
+    return TwinNode(context=context, parameter_overrides=overrides)

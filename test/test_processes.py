@@ -3,10 +3,7 @@
 from __future__ import annotations
 
 import os
-import shutil
-import signal
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -19,42 +16,13 @@ from ur5e_impulse_twin.bag.load import run_facts
 from ur5e_impulse_twin.bag.reader import open_bag
 
 from ros_harness import LATCHED, Collector, ros_context, spin_until
+from ros_harness import exe as _exe
+from ros_harness import node_args as _node_args
+from ros_harness import start_process as _start
+from ros_harness import stop_process as _stop
+from ros_harness import values as _values
 
 BAGS = Path(__file__).resolve().parents[1] / "bags"
-BIN = Path(sys.executable).parent
-
-
-def _exe(name: str) -> str:
-    found = BIN / name
-    return str(found) if found.exists() else (shutil.which(name) or name)
-
-
-def _node_args(exe: str, **params: object) -> list[str]:
-    """The executable with ``--ros-args -p name:=value ...``."""
-    out = [_exe(exe), "--ros-args"]
-    for name, value in params.items():
-        out += ["-p", f"{name}:={value}"]
-    return out
-
-
-def _start(args: list[str], log: Path) -> subprocess.Popen[bytes]:
-    env = dict(os.environ)  # conftest: ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and our ROS_DOMAIN_ID
-    fh = log.open("wb")
-    return subprocess.Popen(args, env=env, stdout=fh, stderr=subprocess.STDOUT)
-
-
-def _stop(p: subprocess.Popen[bytes]) -> None:
-    if p.poll() is None:
-        p.send_signal(signal.SIGINT)
-        try:
-            p.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
-
-
-def _values(status: DiagnosticStatus) -> dict[str, str]:
-    return {kv.key: kv.value for kv in status.values}
 
 
 def test_sim_and_twin_executables_estimate_a_bundled_bag(tmp_path: Path) -> None:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import InertiaStamped, WrenchStamped
+from geometry_msgs.msg import WrenchStamped
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -16,15 +16,14 @@ from std_srvs.srv import Trigger
 
 from ur5e_impulse_twin.core.robot import JOINT_NAMES
 from ur5e_impulse_twin.core.store import CalibrationStore
-from ur5e_impulse_twin.core.synth import default_spec, synthesize_run
 from ur5e_impulse_twin.ros.twin_node import TwinNode
 
-from ros_harness import LATCHED, Collector, Driver, ros_context, spin_until
+from ros_harness import LATCHED, Collector, TwinRig, drilling_run, make_twin, ros_context, spin_until
+from ros_harness import values as _values
 
 
 def _run(feed: float, seed: int, robot: str = "free", start: float = 1.7e9):  # type: ignore[no-untyped-def]
-    spec = default_spec("drilling", robot=robot, feed_rate=feed, thickness=0.004, seed=seed, start_time=start)
-    return synthesize_run(spec)
+    return drilling_run(feed, seed, robot, start)
 
 
 @pytest.fixture(scope="module")
@@ -32,37 +31,18 @@ def run_a():  # type: ignore[no-untyped-def]
     return _run(6e-4, 4242)
 
 
-def _values(status: DiagnosticStatus) -> dict[str, str]:
-    return {kv.key: kv.value for kv in status.values}
-
-
 def _twin(ctx, tmp_path: Path, **params):  # type: ignore[no-untyped-def]
-    overrides = [Parameter("store_path", value=str(tmp_path / "store.sqlite"))]
-    overrides += [Parameter(k, value=v) for k, v in params.items()]
-    return TwinNode(context=ctx, parameter_overrides=overrides)
+    return make_twin(ctx, tmp_path / "store.sqlite", **params)
 
 
 def _play_and_collect(ctx, twin: TwinNode, run, **msg_kwargs):  # type: ignore[no-untyped-def]
-    ex = SingleThreadedExecutor(context=ctx)
-    driver = Driver(ctx)
-    listener = Node("listener", context=ctx)
-    results = Collector(listener, DiagnosticStatus, "/twin_node/run_result", 50)
-    measured = Collector(listener, WrenchStamped, "/twin_node/measured_impulse", 500)
-    predicted = Collector(listener, WrenchStamped, "/twin_node/predicted_impulse", 500)
-    inertia = Collector(listener, InertiaStamped, "/twin_node/effective_inertia", LATCHED)
-    for n in (twin, driver, listener):
-        ex.add_node(n)
+    rig = TwinRig(ctx, twin)
     try:
-        spin_until(ex, lambda: driver.count_subscribers("/force_torque_sensor_broadcaster/wrench") > 0, 5.0)
-        msgs = driver.messages(run, **msg_kwargs)
-        driver.play(ex, msgs, lambda: twin.counters["wrench_received"] + twin.counters["joint_states_received"])
-        assert spin_until(ex, lambda: len(results.messages) >= 1 and len(inertia.messages) >= 1, 10.0)
-        spin_until(ex, lambda: False, 0.2)
+        rig.play(rig.driver.messages(run, **msg_kwargs), results=1)
+        assert spin_until(rig.executor, lambda: len(rig.inertia.messages) >= 1, 10.0)
     finally:
-        ex.shutdown()
-        driver.destroy_node()
-        listener.destroy_node()
-    return results.messages, measured.messages, predicted.messages, inertia.messages
+        rig.close()
+    return rig.results.messages, rig.measured.messages, rig.predicted.messages, rig.inertia.messages
 
 
 def test_twin_estimates_a_run_and_publishes_everything(run_a, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]

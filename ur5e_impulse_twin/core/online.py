@@ -31,6 +31,10 @@ Array = NDArray[np.float64]
 Phase = Literal["idle", "engaged"]
 SETTLE = 0.2  # s of contact-free data to learn the bias from, after a start or a time jump
 BIAS_TIME = 2.0  # s, time constant of the bias (sensor drift) tracking out of contact
+REBIAS_TIME = 1.0  # s of a force *pulling* along the feed while idle: the bias was learnt in contact
+FEED_TIME = 0.1  # s, time constant of the measured-feed average (encoder velocity noise)
+REORDER = 0.05  # s: a stamp this much older than the last one is dropped (out of order); older: a time jump
+SATURATION = 0.98  # a reading at this fraction of the sensor range (any axis) is saturated
 
 
 @dataclass(frozen=True)
@@ -47,6 +51,7 @@ class WindowImpulse:
     n_omega: Array
     manipulability: float
     feed_rate: float  # measured along n_v [m/s] (0 for a rigid robot)
+    saturated: bool = False  # a sample in the window was at the sensor range: the measurement is clipped
 
 
 @dataclass(frozen=True)
@@ -59,6 +64,7 @@ class FinishedRun:
     error: str | None
     facts: RunFacts
     wrench_samples: int
+    saturated_samples: int = 0
 
 
 EnvironmentGuess = Callable[[float], "tuple[float, float] | None"]
@@ -81,12 +87,14 @@ class OnlineEstimator:
         pre_contact: float = 1.0,
         max_run: float = 900.0,
         max_gap: float = 3.0,
+        max_dropout: float = 0.25,
         near_singular: float | None = None,
     ) -> None:
         self.contact_force = contact_force
         self.pre_contact = pre_contact
         self.max_run = max_run
         self.max_gap = max_gap
+        self.max_dropout = max_dropout
         self.environment = environment
         self._near_singular = near_singular
         self.set_facts(facts, model)
@@ -106,6 +114,9 @@ class OnlineEstimator:
         self._approach_feed: float | None = None
         self._q: Array | None = None
         self._dq: Array | None = None
+        self._dq_sum: Array = np.zeros(6)
+        self._dq_n = 0
+        self.feed: float | None = None  # measured feed along n_v [m/s], averaged (free robot)
         self._last_fk = -math.inf
         if getattr(self, "phase", "idle") == "engaged":
             self._abort("tool set-up changed during the run")
@@ -119,10 +130,18 @@ class OnlineEstimator:
         self.peak = 0.0
         self.force = 0.0  # latest opposing force along the feed [N]
         self.torque = 0.0
+        self.smoothed_torque = 0.0
         self.last_wrench_time: float | None = None
         self.last_joint_time: float | None = None
-        self.aborted: list[str] = []
+        self.aborted: deque[str] = deque(maxlen=20)  # why the latest runs were discarded
+        self.aborted_runs = 0
         self.time_jumps = 0
+        self.out_of_order = 0  # samples dropped: stamp not after the previous one
+        self.saturated_samples = 0
+        self._run_saturated = 0
+        self._win_saturated = False
+        self.rebiased = 0
+        self._negative_since: float | None = None
         self._pre_w: deque[tuple[float, Array]] = deque()
         self._pre_j: deque[tuple[float, Array, Array]] = deque()
         self._run_w: list[tuple[float, Array]] = []
@@ -147,10 +166,20 @@ class OnlineEstimator:
 
     # ------------------------------------------------------------ inputs
 
-    def _time_jump(self, t: float, last: float | None) -> bool:
-        """True (and the buffers cleared) when ``t`` goes backwards or jumps by more than ``max_gap``."""
-        if last is None or (last - 1e-3 <= t <= last + self.max_gap):
-            return False
+    def _check_time(self, t: float, last: float | None) -> Literal["ok", "old", "jump"]:
+        """Classify a stamp against the stream's previous one.
+
+        "old": not after it (a repeat, or reordered by up to REORDER s): the sample is
+        dropped, so no window ever integrates over a zero or negative dt. "jump": back
+        by more than REORDER or forward by more than ``max_gap`` (a looping bag, a clock
+        step, a long outage): the buffers are cleared, a run in progress is discarded,
+        and the bias is learnt again.
+        """
+        if last is None or last < t <= last + self.max_gap:
+            return "ok"
+        if last - REORDER <= t <= last:
+            self.out_of_order += 1
+            return "old"
         self.time_jumps += 1
         if self.phase == "engaged":
             self._abort(f"timestamps jumped from {last:.6f} s to {t:.6f} s during the run")
@@ -159,22 +188,37 @@ class OnlineEstimator:
         self.last_wrench_time = self.last_joint_time = None
         # Another recording, a clock step, a long outage: the sensor's bias may have moved
         # more than a contact force, so learn it again before looking for contact.
-        self.bias, self.smoothed, self.noise, self._settle_until = None, 0.0, 0.0, None
-        return True
+        self.bias, self.smoothed, self.smoothed_torque, self.noise = None, 0.0, 0.0, 0.0
+        self._settle_until = None
+        return "jump"
 
     def add_joints(self, t: float, q: Array, dq: Array) -> None:
-        """A joint state (chain order) at time ``t`` [s]."""
-        if self._time_jump(t, self.last_joint_time):
+        """A joint state (chain order) at time ``t`` [s]; finite values only (the caller drops NaN/Inf)."""
+        check = self._check_time(t, self.last_joint_time)
+        if check == "old":
+            return
+        if check == "jump":
             self._last_fk = -math.inf
+            self.feed, self._dq_sum, self._dq_n = None, np.zeros(6), 0
         self.last_joint_time = t
         self._q, self._dq = q, dq
+        self._dq_sum = self._dq_sum + dq
+        self._dq_n += 1
         if t - self._last_fk > 0.02 or self._rot is None:
             self._rot = np.asarray(self.model.frame_pose(q, "tool0").rotation, dtype=float)
+            dt_fk = t - self._last_fk
             self._last_fk = t
             self._update_frame()
-            if self.phase == "idle" and self.facts.robot == "free":
-                v = self._measured_feed()
-                self._approach_feed = v if v > 1e-6 else self._approach_feed
+            if self.facts.robot == "free":
+                # The feed along n_v from the joint velocities averaged since the last FK, then
+                # over FEED_TIME: one encoder sample's velocity noise is ~0.1 mm/s at the TCP.
+                mean_dq = self._dq_sum / max(self._dq_n, 1)
+                v = float(self._n_v @ (self.model.jacobian(q) @ mean_dq)[:3])
+                a = min(1.0, dt_fk / FEED_TIME) if self.feed is not None and math.isfinite(dt_fk) else 1.0
+                self.feed = v if self.feed is None else self.feed + a * (v - self.feed)
+                if self.phase == "idle":
+                    self._approach_feed = self.feed if self.feed > 1e-6 else self._approach_feed
+            self._dq_sum, self._dq_n = np.zeros(6), 0
         if self.phase == "engaged":
             self._run_j.append((t, q, dq))
         else:
@@ -223,10 +267,24 @@ class OnlineEstimator:
         events: list[WindowImpulse | FinishedRun] = []
         if self._rot is None:
             return events  # no orientation yet: nothing can be compensated
-        self._time_jump(t, self.last_wrench_time)
+        if self._check_time(t, self.last_wrench_time) == "old":
+            return events
         prev_t = self.last_wrench_time
+        if self.phase == "engaged" and prev_t is not None and t - prev_t > self.max_dropout:
+            self._abort(f"no wrench for {t - prev_t:.3g} s during the run (dropout)")
+            prev_t = None
+        elif (
+            self.phase == "engaged" and self.last_joint_time is not None and t - self.last_joint_time > self.max_dropout
+        ):
+            self._abort(f"no joint states for {t - self.last_joint_time:.3g} s during the run")
         self.last_wrench_time = t
         self._frame = frame
+        saturated = bool(
+            np.any(np.abs(w[:3]) >= SATURATION * self.facts.force_range)
+            or np.any(np.abs(w[3:]) >= SATURATION * self.facts.torque_range)
+        )
+        if saturated:
+            self.saturated_samples += 1
         c = self._compensate(w, frame)
         if self.phase == "idle":
             self._pre_w.append((t, w))
@@ -254,18 +312,33 @@ class OnlineEstimator:
         tau = max(3.0 * self.contact_time, 0.05)
         a = min(1.0, dt / tau) if dt > 0 else 1.0
         self.smoothed += a * (f_v - self.smoothed)
+        self.smoothed_torque += a * (t_w - self.smoothed_torque)
         if quiet:
             self.noise = math.sqrt(max(self.noise**2 + a * ((f_v - self.smoothed) ** 2 - self.noise**2), 0.0))
         if self.phase == "idle":
             threshold = max(self.contact_force, 6.0 * self.noise * math.sqrt(a))
-            if self.smoothed > threshold and t >= self._settle_until:
+            joints_live = self.last_joint_time is not None and t - self.last_joint_time <= self.max_dropout
+            if self.smoothed > threshold and t >= self._settle_until and joints_live:
                 self._above_since = t if self._above_since is None else self._above_since
                 if t - self._above_since >= 2.0 * self.contact_time:
                     self._begin(self._above_since - tau)
             else:
                 self._above_since = None
+            # A force pulling the tool along the feed for a second cannot be cutting: the bias was
+            # learnt while in contact (started, or a time jump, mid-run). Learn it again.
+            if self.smoothed < -threshold:
+                self._negative_since = t if self._negative_since is None else self._negative_since
+                if t - self._negative_since >= REBIAS_TIME:
+                    self.rebiased += 1
+                    self.bias, self.smoothed, self.smoothed_torque, self._settle_until = None, 0.0, 0.0, None
+                    self._negative_since = None
+            else:
+                self._negative_since = None
             return events
         # engaged: integrate chip windows (trapezoid, split exactly at the window boundaries)
+        if saturated:
+            self._run_saturated += 1
+            self._win_saturated = True
         length = self._k * self.contact_time
         if self._prev is not None:
             tp, fp, tq = self._prev
@@ -277,6 +350,7 @@ class OnlineEstimator:
                 self._acc_t += 0.5 * (tq + te) * (edge - tp)
                 events.append(self._window(self._win_start, edge))
                 self._win_start, self._acc_f, self._acc_t = edge, 0.0, 0.0
+                self._win_saturated = saturated
                 tp, fp, tq = edge, fe, te
             h = t - tp
             if h > 0:
@@ -323,12 +397,13 @@ class OnlineEstimator:
         self._run_w = list(self._pre_w)
         self._run_j = list(self._pre_j)
         self._below_since = None
+        self._run_saturated = 0
+        self._win_saturated = False
 
     def _measured_feed(self) -> float:
-        if self._q is None or self._dq is None or self.facts.robot == "rigid":
+        if self.facts.robot == "rigid":
             return self.facts.feed_rate or 0.0
-        v = self.model.jacobian(self._q) @ self._dq
-        return float(self._n_v @ v[:3])
+        return self.feed if self.feed is not None else 0.0
 
     def _window(self, start: float, end: float) -> WindowImpulse:
         k = self._k
@@ -348,7 +423,7 @@ class OnlineEstimator:
                     pred_l, pred_a = sol.linear_impulse, sol.angular_impulse
                 except ModelError:
                     pred_l = pred_a = None
-        return WindowImpulse(start, end, lin, ang, pred_l, pred_a, self._n_v, self._n_w, w, feed)
+        return WindowImpulse(start, end, lin, ang, pred_l, pred_a, self._n_v, self._n_w, w, feed, self._win_saturated)
 
     def _signals(self) -> Signals:
         wt = np.array([t for t, _ in self._run_w])
@@ -365,12 +440,13 @@ class OnlineEstimator:
             estimate = estimate_run(self._signals(), self.facts, self.model)
         except (EstimationError, ModelError) as exc:
             error = str(exc)
-        run = FinishedRun(self._run_start, t, estimate, error, self.facts, n)
+        run = FinishedRun(self._run_start, t, estimate, error, self.facts, n, self._run_saturated)
         self._to_idle()
         return run
 
     def _abort(self, why: str) -> None:
         self.aborted.append(why)
+        self.aborted_runs += 1
         self._to_idle()
 
     def _to_idle(self) -> None:

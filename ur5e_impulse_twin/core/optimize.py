@@ -300,6 +300,22 @@ class JointTorqueLimit:
         i = int(np.argmin(m))
         return float(m[i]), self.joint_names[i]
 
+    def load_scale(self, force: float, torque: float) -> float:
+        """The largest s >= 0 with every |tau_i(s F, s T)| <= effort_max_i (inf if the load moves no joint).
+
+        0 when gravity alone is over a limit. s < 1: the load (F, T) must shrink by s.
+        """
+        load = float(force) * self.force_column + float(torque) * self.torque_column
+        scale = math.inf
+        for g, b, m in zip(self.gravity, load, self.effort_max, strict=True):
+            if abs(g) > m:
+                return 0.0
+            if b > 0.0:
+                scale = min(scale, (m - g) / b)
+            elif b < 0.0:
+                scale = min(scale, (-m - g) / b)
+        return float(scale)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python form."""
         return {

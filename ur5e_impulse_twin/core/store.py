@@ -118,6 +118,23 @@ class CalibrationStore:
                 raise StoreError(f"calibration store {self.path}: cannot create {parent}: {exc.strerror}") from None
         try:
             self._db = sqlite3.connect(self.path, timeout=timeout, isolation_level=None)
+        except sqlite3.Error as exc:
+            raise StoreError(f"calibration store {self.path}: {self._why(exc)}") from None
+        try:
+            # Read-only checks first: a file that is not a sound SQLite database is refused
+            # before anything is written to it.
+            if self.path != ":memory:" and os.path.getsize(self.path) > 0:
+                verdict = [str(r[0]) for r in self._db.execute("PRAGMA quick_check").fetchall()]
+                if verdict != ["ok"]:
+                    raise StoreError(
+                        f"calibration store {self.path}: corrupt ({'; '.join(verdict[:3])}); left untouched"
+                    )
+                tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+                if tables and "runs" not in tables:
+                    raise StoreError(
+                        f"calibration store {self.path}: a SQLite database of something else (tables "
+                        f"{', '.join(sorted(tables))}); left untouched"
+                    )
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=FULL")
             with self._transaction():
@@ -127,8 +144,15 @@ class CalibrationStore:
                     "INSERT OR IGNORE INTO meta (key, value) VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),)
                 )
             self._check()
+        except StoreError:
+            self._db.close()
+            raise
         except sqlite3.Error as exc:
+            self._db.close()
             raise StoreError(f"calibration store {self.path}: {self._why(exc)}") from None
+        except OSError as exc:
+            self._db.close()
+            raise StoreError(f"calibration store {self.path}: {exc.strerror or exc}") from None
 
     @staticmethod
     def _why(exc: sqlite3.Error) -> str:
@@ -139,6 +163,8 @@ class CalibrationStore:
             return f"locked by another process ({text})"
         if "readonly" in text or "unable to open" in text:
             return f"cannot be written ({text})"
+        if "full" in text:
+            return f"no space left ({text})"
         return text
 
     def _check(self) -> None:
@@ -156,7 +182,8 @@ class CalibrationStore:
         try:
             yield
         except BaseException:
-            self._db.execute("ROLLBACK")
+            if self._db.in_transaction:  # SQLite rolls back by itself on some errors (SQLITE_FULL)
+                self._db.execute("ROLLBACK")
             raise
         else:
             self._db.execute("COMMIT")

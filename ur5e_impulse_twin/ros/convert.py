@@ -46,6 +46,11 @@ class JointMapper:
         self._perm: NDArray[np.intp] | None = None
         self._missing: list[str] = []
 
+    @property
+    def missing(self) -> tuple[str, ...]:
+        """The UR5e joints the latest name list lacks."""
+        return tuple(self._missing)
+
     def convert(self, msg: JointState) -> tuple[Array, Array] | str:
         names = list(msg.name)
         if names != self._names:
@@ -57,7 +62,10 @@ class JointMapper:
             return f"joint_states lacks UR5e joint(s) {', '.join(self._missing)} (has {', '.join(names) or 'none'})"
         n = len(names)
         if len(msg.position) != n or len(msg.velocity) not in (0, n):
-            return f"joint_states name/position/velocity lengths disagree ({n}/{len(msg.position)}/{len(msg.velocity)})"
+            return (
+                f"joint_states name/position/velocity lengths disagree ({n}/{len(msg.position)}/"
+                f"{len(msg.velocity)}) for joints {', '.join(names)}"
+            )
         q = np.asarray(msg.position, dtype=float)[self._perm]
         dq = np.asarray(msg.velocity, dtype=float)[self._perm] if len(msg.velocity) else np.zeros(6)
         return q, dq

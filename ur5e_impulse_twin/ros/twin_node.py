@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -41,6 +42,7 @@ from std_srvs.srv import Trigger
 from ..core.errors import ModelError, TwinError
 from ..core.estimator import RunFacts
 from ..core.impulse import generalized_impulse
+from ..core.limits import LimitCheck, check_limits, lowered_feed
 from ..core.online import FinishedRun, OnlineEstimator, WindowImpulse
 from ..core.optimize import JointTorqueLimit, fit_linear
 from ..core.recommend import Recommendation, RecommendConfig, recommend_feed
@@ -57,6 +59,11 @@ STREAM = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE, durability
 SENSOR_IN = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
 DEFAULT_STORE = os.path.join("~", ".ros", "ur5e_impulse_twin", "calibration.sqlite")
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
+WARN_PERIOD = 5.0  # s between repeats of one kind of input warning (throttled)
+LIMIT_HOLD = 5.0  # s an exceeded limit stays ERROR on /diagnostics after the load is back within it
+STORE_RETRY = 10.0  # s between attempts to reopen a calibration store that failed
+MEMORY_RUNS = 10000  # runs kept in memory while the store cannot be written
+WRENCH_FIELDS = ("force.x", "force.y", "force.z", "torque.x", "torque.y", "torque.z")
 
 
 def _descriptor(
@@ -113,11 +120,26 @@ class TwinNode(Node):
             ("beta", 1.0, _descriptor("eq-24 priority of M*, I* over task time", lo=0.0, hi=1000.0)),
             ("thickness", drill.thickness, _descriptor("plate thickness of the job [m]", lo=1e-5, hi=1.0)),
             ("cut_length", 0.010, _descriptor("milling: cut length of the job [m]", lo=1e-5, hi=10.0)),
-            ("force_limit", drill.force_range, _descriptor("force limit [N] (sensor range)", lo=0.1, hi=1e5)),
-            ("torque_limit", drill.torque_range, _descriptor("torque limit [N m] (sensor range)", lo=0.001, hi=1e4)),
+            (
+                "sensor_force_range",
+                drill.force_range,
+                _descriptor("FT sensor force range per axis [N]; readings at 98 % are saturated", lo=0.1, hi=1e5),
+            ),
+            (
+                "sensor_torque_range",
+                drill.torque_range,
+                _descriptor("FT sensor torque range per axis [N m]; readings at 98 % are saturated", lo=0.001, hi=1e4),
+            ),
+            ("force_limit", drill.force_range, _descriptor("eq-25 cutting force limit [N]", lo=0.1, hi=1e5)),
+            ("torque_limit", drill.torque_range, _descriptor("eq-25 cutting torque limit [N m]", lo=0.001, hi=1e4)),
             ("sensor_gravity", True, _descriptor("the sensor sees the tool weight (external FT sensor)")),
             ("contact_force", 1.0, _descriptor("force along the feed that starts a run [N]", lo=0.01, hi=1000.0)),
             ("stale_timeout", 0.5, _descriptor("inputs older than this are STALE [s]", lo=0.01, hi=60.0)),
+            (
+                "store_retry_period",
+                STORE_RETRY,
+                _descriptor("seconds between attempts to reopen a store that failed", lo=0.1, hi=3600.0),
+            ),
             ("diagnostics_period", 1.0, _descriptor("diagnostics period [s]", lo=0.05, hi=60.0, read_only=True)),
             ("manipulability_threshold", 1e-3, _descriptor("near-singular below this |det J|", lo=0.0, hi=1.0)),
         ]
@@ -131,18 +153,34 @@ class TwinNode(Node):
         self.counters = {
             "wrench_received": 0,
             "joint_states_received": 0,
-            "nan_samples": 0,
-            "ignored_joint_states": 0,
+            "nan_samples": 0,  # wrench + joint state messages with a NaN/Inf field, dropped
+            "nan_wrench": 0,
+            "nan_joint_states": 0,
+            "ignored_joint_states": 0,  # a UR5e joint missing or lengths that disagree
+            "unstamped": 0,  # header stamp 0: stamped with the node's clock on arrival
+            "saturated_windows": 0,  # chip windows with a reading at the sensor range: not published
+            "withheld_outputs": 0,  # outputs that were not finite: not published
             "runs": 0,
             "rejected_runs": 0,
             "windows": 0,
+            "limit_events": 0,
         }
         self._last_input: dict[str, float] = {}
         self._last_estimate: FinishedRun | None = None
         self._last_warning = ""
+        self._warned: dict[str, float] = {}
+        self._prev_counts: dict[str, int] | None = None
+        self._limit_cap: float | None = None  # m/s: the feed lowered after a limit was exceeded
+        self._limit_reason = ""
+        self._limit_check: LimitCheck | None = None
+        self._limit_exceeded_at = -math.inf
+        self._last_limit_diag = -math.inf
+        self._joint_limit_cache: tuple[float, JointTorqueLimit | None] | None = None
         self.store: CalibrationStore | None = None
         self.store_error = ""
+        self._store_retry_at = math.inf
         self._memory: list[StoredRun] = []
+        self._runs_cache: list[StoredRun] | None = None
         self._open_store(self.get_parameter("store_path").value)
         self.online = OnlineEstimator(
             self._facts,
@@ -162,7 +200,9 @@ class TwinNode(Node):
         self.create_subscription(WrenchStamped, self.get_parameter("wrench_topic").value, self._on_wrench, SENSOR_IN)
         self.create_service(Trigger, "~/tare", self._on_tare)
         self.create_service(Trigger, "~/reset", self._on_reset)
-        self.create_timer(float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics)
+        self.create_timer(
+            float(self.get_parameter("diagnostics_period").value), lambda: self._publish_diagnostics(tick=True)
+        )
         self._update_recommendation()
         self.get_logger().info(
             f"twin ready: {self._facts.task} {self._config['material']} at {self._facts.rpm:g} rpm, robot "
@@ -194,6 +234,8 @@ class TwinNode(Node):
             "cut_length",
             "force_limit",
             "torque_limit",
+            "sensor_force_range",
+            "sensor_torque_range",
             "sensor_gravity",
             "contact_force",
             "stale_timeout",
@@ -231,8 +273,8 @@ class TwinNode(Node):
             thickness=float(cfg["thickness"]),
             task_length=float(length),
             sensor_gravity=bool(cfg["sensor_gravity"]),
-            force_range=float(cfg["force_limit"]),
-            torque_range=float(cfg["torque_limit"]),
+            force_range=float(cfg["sensor_force_range"]),
+            torque_range=float(cfg["sensor_torque_range"]),
         )
         _ = facts.cutter  # validates diameter / teeth / chip radius
         facts.process(facts.feed_rate or 1e-4)
@@ -258,7 +300,13 @@ class TwinNode(Node):
             reason = f"refused: {exc}"
             self.get_logger().warning(f"parameter update {sorted(changes)} {reason}")
             return SetParametersResult(successful=False, reason=reason)
-        self._config, self._facts, self._group = cfg, facts, self._config_group(cfg)
+        limits_changed = any(cfg[k] != self._config[k] for k in ("force_limit", "torque_limit", "feed_min", "feed_max"))
+        group = self._config_group(cfg)
+        if limits_changed or group != self._group:
+            self._limit_cap, self._limit_reason = None, ""  # new limits or another job: judged afresh
+        self._config, self._facts, self._group = cfg, facts, group
+        self._runs_cache = None
+        self._joint_limit_cache = None
         self.online.contact_force = float(cfg["contact_force"])
         self.online._near_singular = float(cfg["manipulability_threshold"])
         self.online.set_facts(facts)
@@ -267,23 +315,74 @@ class TwinNode(Node):
 
     # ------------------------------------------------------------ store & recommendation
 
-    def _open_store(self, path: str) -> None:
+    def _open_store(self, path: str, timeout: float = 0.5) -> None:
+        """Open the store; on failure run without persistence and retry every store_retry_period s."""
         if not path:
             self.store_error = "store_path is empty: runs are not persisted"
             return
         try:
-            self.store = CalibrationStore(os.path.expanduser(path))
+            self.store = CalibrationStore(os.path.expanduser(path), timeout=timeout)
         except StoreError as exc:
-            self.store, self.store_error = None, f"{exc}; running without persistence"
+            self.store, self.store_error = None, f"{exc}; running without persistence (retrying)"
+            self._store_retry_at = time.monotonic() + float(self.get_parameter("store_retry_period").value)
             self.get_logger().error(self.store_error)
+            return
+        self._store_retry_at = math.inf
+        self.store_error = ""
+        self._flush_memory()
+
+    def _store_failed(self, exc: StoreError, *, reading: bool) -> None:
+        """A read or write failed: runs stay in memory and are written later; the file is never rewritten.
+
+        A store that cannot be read is closed and reopened later; one that can be read but
+        not written (full, locked) stays open for reading and the writes are retried.
+        """
+        if reading and self.store is not None:
+            self.store.close()
+            self.store = None
+        self.store_error = f"{exc}; runs kept in memory until the store can be written (retrying)"
+        self._store_retry_at = time.monotonic() + float(self.get_parameter("store_retry_period").value)
+        self._runs_cache = None
+        self.get_logger().error(self.store_error)
+
+    def _flush_memory(self) -> None:
+        """Write the runs kept in memory while the store could not take them, oldest first."""
+        while self._memory and self.store is not None:
+            try:
+                self.store.add(self._memory[0])
+            except StoreError as exc:
+                self._store_failed(exc, reading=False)
+                return
+            self._memory.pop(0)
+            self._runs_cache = None
+            self.store_error = ""
+            self._store_retry_at = math.inf
+
+    def _retry_store(self) -> None:
+        if time.monotonic() < self._store_retry_at:
+            return
+        if self.store is None:
+            self._open_store(self.get_parameter("store_path").value, timeout=0.05)  # never stall the inputs
+            reopened: CalibrationStore | None = self.store
+            if reopened is not None:
+                self.get_logger().info(f"calibration store {reopened.path} open again; runs persisted")
+                self._update_recommendation()
+        elif self._memory:
+            self._flush_memory()
+            if not self._memory:
+                self.get_logger().info(f"calibration store {self.store.path} written again; runs persisted")
 
     def _group_runs(self) -> list[StoredRun]:
+        """The finished runs of the current group: the store's and those only in memory (cached)."""
+        if self._runs_cache is not None:
+            return self._runs_cache
         runs = [r for r in self._memory if r.group == self._group]
         if self.store is not None:
             try:
-                return self.store.runs(self._group) + runs
+                runs = self.store.runs(self._group) + runs
             except StoreError as exc:
-                self.store_error = str(exc)
+                self._store_failed(exc, reading=True)
+        self._runs_cache = runs
         return runs
 
     def _environment(self, feed: float) -> tuple[float, float] | None:
@@ -298,18 +397,27 @@ class TwinNode(Node):
         return (m, i) if m > 0 and i > 0 else None
 
     def _joint_limit(self) -> JointTorqueLimit | None:
+        """Joint torques per unit cutting load at the live pose (recomputed with the FK, every 20 ms)."""
         q = self.online._q
         if q is None:
             return None
+        key = self.online._last_fk
+        if self._joint_limit_cache is not None and self._joint_limit_cache[0] == key:
+            return self._joint_limit_cache[1]
         st = self.online.model.state(q)
-        return JointTorqueLimit.from_jacobian(
-            st.jacobian,
-            self.online._n_v,
-            self.online._n_w,
-            self.online.model.gravity_torque(q),
-            self.online.model.effort_limit,
-            JOINT_NAMES,
-        )
+        try:
+            jl: JointTorqueLimit | None = JointTorqueLimit.from_jacobian(
+                st.jacobian,
+                self.online._n_v,
+                self.online._n_w,
+                self.online.model.gravity_torque(q),
+                self.online.model.effort_limit,
+                JOINT_NAMES,
+            )
+        except ModelError:
+            jl = None
+        self._joint_limit_cache = (key, jl)
+        return jl
 
     def _update_recommendation(self) -> None:
         cfg = self._config
@@ -323,11 +431,40 @@ class TwinNode(Node):
             default_feed=float(cfg["feed_rate"]),
         )
         rec = recommend_feed(self._group_runs(), rc, self._joint_limit())
+        cap = self._limit_cap
+        if cap is not None and rec.feed_rate > cap:
+            if cap >= rc.f_min:
+                rec = Recommendation(cap, "limit", rec.runs, rec.optimization, "limit", self._limit_reason)
+            else:
+                note = f"no feed down to feed_min satisfies the limits ({self._limit_reason}): at feed_min"
+                rec = Recommendation(rc.f_min, "infeasible", rec.runs, rec.optimization, "limit", note)
+        if not math.isfinite(rec.feed_rate):
+            self.counters["withheld_outputs"] += 1
+            self.get_logger().error(f"recommended feed not finite ({rec.reason}): not published")
+            return
+        changed = self._recommendation is None or rec.feed_rate != self._recommendation.feed_rate
         self._recommendation = rec
         self.pub_feed.publish(Float64(data=float(rec.feed_rate)))
-        self.get_logger().info(f"recommended feed {rec.feed_rate * 1000:.4g} mm/s ({rec.reason}; {rec.runs} runs)")
+        if changed:
+            self.get_logger().info(f"recommended feed {rec.feed_rate * 1000:.4g} mm/s ({rec.reason}; {rec.runs} runs)")
 
     # ------------------------------------------------------------ callbacks
+
+    def _warn(self, kind: str, text: str) -> None:
+        """A warning of one kind at most every WARN_PERIOD s (the counters keep the full tally)."""
+        now = time.monotonic()
+        if now - self._warned.get(kind, -math.inf) >= WARN_PERIOD:
+            self._warned[kind] = now
+            self._last_warning = text
+            self.get_logger().warning(text)
+
+    def _stamp(self, msg: JointState | WrenchStamped) -> float:
+        t = stamp_to_sec(msg.header.stamp)
+        if t > 0.0:
+            return t
+        self.counters["unstamped"] += 1
+        self._warn("unstamped", "input with header stamp 0: stamped with the node's clock on arrival")
+        return float(self.get_clock().now().nanoseconds) * 1e-9
 
     def _on_joints(self, msg: JointState) -> None:
         self.counters["joint_states_received"] += 1
@@ -335,13 +472,26 @@ class TwinNode(Node):
         got = self._mapper.convert(msg)
         if isinstance(got, str):
             self.counters["ignored_joint_states"] += 1
-            self.get_logger().warning(got, throttle_duration_sec=5.0)
+            # Throttled per problem (which joints are missing, or the lengths), so each one is named.
+            kind = "joints:" + (",".join(self._mapper.missing) or "lengths")
+            self._warn(kind, f"{got}: ignored ({self.counters['ignored_joint_states']} so far)")
             return
         q, dq = got
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
             self.counters["nan_samples"] += 1
+            self.counters["nan_joint_states"] += 1
+            bad = [
+                f"{field}[{name}]"
+                for field, values in (("position", q), ("velocity", dq))
+                for name, v in zip(JOINT_NAMES, values, strict=True)
+                if not math.isfinite(float(v))
+            ]
+            self._warn(
+                "nan_joints",
+                f"joint_states with non-finite {', '.join(bad)}: dropped ({self.counters['nan_joint_states']} so far)",
+            )
             return
-        self.online.add_joints(stamp_to_sec(msg.header.stamp), q, dq)
+        self.online.add_joints(self._stamp(msg), q, dq)
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         self.counters["wrench_received"] += 1
@@ -349,9 +499,15 @@ class TwinNode(Node):
         w = wrench_to_array(msg)
         if not np.all(np.isfinite(w)):
             self.counters["nan_samples"] += 1
+            self.counters["nan_wrench"] += 1
+            bad = [f for f, v in zip(WRENCH_FIELDS, w, strict=True) if not math.isfinite(float(v))]
+            self._warn(
+                "nan_wrench",
+                f"wrench with non-finite {', '.join(bad)}: dropped ({self.counters['nan_wrench']} so far)",
+            )
             return
         frame = msg.header.frame_id if msg.header.frame_id in ("tool0", "tool0_controller") else "tool0_controller"
-        for event in self.online.add_wrench(stamp_to_sec(msg.header.stamp), w, frame):
+        for event in self.online.add_wrench(self._stamp(msg), w, frame):
             if isinstance(event, WindowImpulse):
                 self._publish_window(event)
             else:
@@ -368,9 +524,68 @@ class TwinNode(Node):
 
     def _publish_window(self, w: WindowImpulse) -> None:
         self.counters["windows"] += 1
-        self.pub_meas.publish(self._impulse_msg(w.end, w.linear_impulse, w.angular_impulse, w.n_v, w.n_omega))
+        if w.saturated:
+            self.counters["saturated_windows"] += 1
+            self._warn("saturated", "FT sensor at its range: the window's impulse is clipped and not published")
+        elif self._finite(w.linear_impulse, w.angular_impulse, *w.n_v, *w.n_omega):
+            self.pub_meas.publish(self._impulse_msg(w.end, w.linear_impulse, w.angular_impulse, w.n_v, w.n_omega))
         if w.predicted_linear is not None and w.predicted_angular is not None:
-            self.pub_pred.publish(self._impulse_msg(w.end, w.predicted_linear, w.predicted_angular, w.n_v, w.n_omega))
+            if self._finite(w.predicted_linear, w.predicted_angular):
+                self.pub_pred.publish(
+                    self._impulse_msg(w.end, w.predicted_linear, w.predicted_angular, w.n_v, w.n_omega)
+                )
+        self._check_limits(w)
+
+    def _finite(self, *values: float) -> bool:
+        if all(math.isfinite(float(v)) for v in values):
+            return True
+        self.counters["withheld_outputs"] += 1
+        self._warn("non_finite", "an output was not finite: withheld")
+        return False
+
+    # ------------------------------------------------------------ limits (eq 25)
+
+    def _check_limits(self, w: WindowImpulse) -> None:
+        """Check the load of this window (measured, and predicted) against the limits; lower the feed at once."""
+        on = self.online
+        force, torque = on.smoothed, on.smoothed_torque
+        if w.predicted_linear is not None and w.predicted_angular is not None:
+            dt_c = on.contact_time
+            force, torque = max(force, w.predicted_linear / dt_c), max(torque, w.predicted_angular / dt_c)
+        if not (math.isfinite(force) and math.isfinite(torque)):
+            return
+        cfg = self._config
+        check = check_limits(force, torque, float(cfg["force_limit"]), float(cfg["torque_limit"]), self._joint_limit())
+        if w.saturated and check.ok:
+            check = LimitCheck(
+                check.force,
+                check.torque,
+                1.0,
+                check.joint_margin,
+                check.limiting_joint,
+                ("FT sensor saturated (the load is at least the sensor range)",),
+            )
+        self._limit_check = check
+        if check.ok:
+            return
+        now = time.monotonic()
+        self._limit_exceeded_at = now
+        feed = w.feed_rate if self._facts.robot == "free" and w.feed_rate > 0 else float(self._facts.feed_rate or 0)
+        cap = self._limit_cap
+        # From the feed actually cut and the load it gives, so repeated checks never compound.
+        if feed > 0:
+            new = lowered_feed(feed, check)
+            if cap is None or new < cap:
+                self.counters["limit_events"] += 1
+                self._limit_cap = new
+                self._limit_reason = f"{'; '.join(check.exceeded)} at {feed * 1000:.4g} mm/s"
+                self.get_logger().error(
+                    f"limit exceeded: {self._limit_reason}; recommended feed lowered to at most {new * 1000:.4g} mm/s"
+                )
+                self._update_recommendation()
+        if now - self._last_limit_diag >= 0.1:  # tell /diagnostics now, not at the next period
+            self._last_limit_diag = now
+            self._publish_diagnostics()
 
     def _finish_run(self, run: FinishedRun) -> None:
         self._last_estimate = run
@@ -409,21 +624,21 @@ class TwinNode(Node):
                 notes=list(est.notes),
             ),
         )
-        if self.store is not None:
-            try:
-                self.store.add(stored)
-            except StoreError as exc:
-                self.store_error = f"{exc}; the run is kept in memory only"
-                self.get_logger().error(self.store_error)
-                self._memory.append(stored)
+        self._memory.append(stored)  # written at once, or kept until the store takes it
+        if self.store is not None and not self.store_error:
+            self._flush_memory()
         else:
-            self._memory.append(stored)
+            self._retry_store()
+        if len(self._memory) > MEMORY_RUNS:
+            self._memory.pop(0)
+        self._runs_cache = None
         inertia = InertiaStamped()
         inertia.header.stamp = sec_to_stamp(run.end)
         inertia.header.frame_id = "tool0_controller"
         inertia.inertia.m = float(est.effective_mass)
         inertia.inertia.izz = float(est.effective_inertia)
-        self.pub_inertia.publish(inertia)
+        if self._finite(est.effective_mass, est.effective_inertia):
+            self.pub_inertia.publish(inertia)
         self._update_recommendation()
         self._publish_result(run, stored, prior)
         self.get_logger().info(
@@ -457,10 +672,17 @@ class TwinNode(Node):
             "rpm": run.facts.rpm,
             "robot": run.facts.robot,
         }
+        saturated = max(run.saturated_samples, est.saturated_samples if est is not None else 0)
+        values["saturated_samples"] = saturated
         if est is None:
             status.level, status.message = WARN, f"run not estimated: {run.error}"
         else:
             status.level, status.message = OK, "run estimated"
+            if saturated:
+                status.level = WARN
+                status.message = f"run estimated; {saturated} samples at the sensor range: their windows excluded"
+            if est.notes:
+                values["notes"] = "; ".join(est.notes)
             env = self._environment(est.feed_rate)
             values.update(
                 feed_rate=est.feed_rate,
@@ -483,6 +705,9 @@ class TwinNode(Node):
             values["recommended_feed_rate"] = rec.feed_rate
             values["recommendation"] = rec.reason
         status.values = [KeyValue(key=k, value=repr(v) if isinstance(v, float) else str(v)) for k, v in values.items()]
+        if stored is not None:
+            values["stored"] = "memory only" if any(r is stored for r in self._memory) else "yes"
+            status.values.append(KeyValue(key="stored", value=str(values["stored"])))
         self.pub_result.publish(status)
 
     def _on_tare(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
@@ -492,7 +717,10 @@ class TwinNode(Node):
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         self.online.reset()
-        response.success, response.message = True, "estimator reset (stored runs kept)"
+        self._limit_cap, self._limit_reason, self._limit_check = None, "", None
+        self._limit_exceeded_at = -math.inf
+        self._update_recommendation()
+        response.success, response.message = True, "estimator and limit cap reset (stored runs kept)"
         return response
 
     # ------------------------------------------------------------ diagnostics
@@ -504,8 +732,19 @@ class TwinNode(Node):
         s.values = [KeyValue(key=k, value=f"{v:.6g}" if isinstance(v, float) else str(v)) for k, v in values.items()]
         return s
 
-    def diagnostics(self) -> list[DiagnosticStatus]:
-        """The node's health, as published on /diagnostics."""
+    def _input_counts(self) -> dict[str, int]:
+        on = self.online
+        return {
+            **self.counters,
+            "out_of_order": on.out_of_order,
+            "time_jumps": on.time_jumps,
+            "saturated_samples": on.saturated_samples,
+            "aborted_runs": on.aborted_runs,
+            "rebiased": on.rebiased,
+        }
+
+    def diagnostics(self, *, tick: bool = False) -> list[DiagnosticStatus]:
+        """The node's health, as published on /diagnostics (``tick``: a period ends: recent = since the last)."""
         now = self.get_clock().now().nanoseconds * 1e-9
         timeout = float(self._config["stale_timeout"])
         stale = [k for k in ("wrench", "joints") if now - self._last_input.get(k, -math.inf) > timeout]
@@ -513,19 +752,41 @@ class TwinNode(Node):
             "wrench": self.get_parameter("wrench_topic").value,
             "joints": self.get_parameter("joint_states_topic").value,
         }
-        inputs = self._status(
-            "inputs",
-            STALE if stale else OK,
-            ("no data on " + ", ".join(topics[k] for k in stale)) if stale else "receiving",
-            **self.counters,
-        )
+        counts = self._input_counts()
+        prev = self._prev_counts if self._prev_counts is not None else dict.fromkeys(counts, 0)
+        recent = {
+            k: counts[k] - prev.get(k, 0)
+            for k in (
+                "nan_wrench",
+                "nan_joint_states",
+                "ignored_joint_states",
+                "unstamped",
+                "out_of_order",
+                "saturated_samples",
+                "time_jumps",
+            )
+            if counts[k] > prev.get(k, 0)
+        }
+        if tick:
+            self._prev_counts = counts
+        if stale:
+            level, msg = STALE, "no data on " + ", ".join(topics[k] for k in stale) + ": recommendation held"
+        elif recent:
+            level = WARN
+            msg = "recently: " + ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in recent.items())
+        else:
+            level, msg = OK, "receiving"
+        inputs = self._status("inputs", level, msg, **counts, last_warning=self._last_warning)
         on = self.online
         last = self._last_estimate
         est_values: dict[str, Any] = {
             "phase": on.phase,
             "bias_force": on.bias[:3].tolist() if on.bias is not None else "unknown",
             "noise": on.noise,
+            "aborted_runs": on.aborted_runs,
+            "last_abort": on.aborted[-1] if on.aborted else "",
         }
+        level, msg = OK, f"{on.phase}, {self.counters['runs']} runs"
         if last is not None and last.estimate is not None:
             est_values.update(
                 effective_mass=last.estimate.effective_mass,
@@ -533,55 +794,84 @@ class TwinNode(Node):
                 effective_inertia=last.estimate.effective_inertia,
                 effective_inertia_std=last.estimate.effective_inertia_std,
             )
-        estimator = self._status("estimator", OK, f"{on.phase}, {self.counters['runs']} runs", **est_values)
-        force_lim, torque_lim = float(self._config["force_limit"]), float(self._config["torque_limit"])
-        f_margin, t_margin = force_lim - abs(on.force), torque_lim - abs(on.torque)
-        level, msg = OK, "within limits"
-        limit_values: dict[str, Any] = {
-            "force": on.force,
-            "force_margin": f_margin,
-            "torque": on.torque,
-            "torque_margin": t_margin,
-        }
-        jl = self._joint_limit()
-        if jl is not None:
-            margin, joint = jl.margin(max(on.force, 0.0), max(on.torque, 0.0))
-            limit_values.update(joint_torque_margin=margin, limiting_joint=joint)
-            if margin < 0:
-                level, msg = ERROR, f"joint torque limit exceeded at {joint}"
-        if f_margin < 0 or t_margin < 0:
-            level, msg = ERROR, "force/torque limit exceeded"
-        elif level == OK and (f_margin < 0.2 * force_lim or t_margin < 0.2 * torque_lim):
-            level, msg = WARN, "force/torque within 20 % of the limit"
-        limits = self._status("limits", level, msg, **limit_values)
+        elif last is not None:
+            level, msg = WARN, f"{msg}; last run not estimated: {last.error}"
+        if on.bias is None and not stale:
+            level, msg = WARN, f"{msg}; learning the sensor bias (no contact detection yet)"
+        estimator = self._status("estimator", level, msg, **est_values)
+        limits = self._limits_status()
         pose_level, pose_msg, w = OK, "no pose yet", math.nan
         if on._q is not None:
             w = on.model.manipulability(on._q)
             near = w < float(self._config["manipulability_threshold"])
             pose_level, pose_msg = (WARN, "near-singular: predictions withheld") if near else (OK, "well conditioned")
         pose = self._status("pose", pose_level, pose_msg, manipulability=w)
+        self._retry_store()
+        runs = self._group_runs()
         store = self._status(
             "calibration store",
             OK if self.store is not None and not self.store_error else ERROR,
             self.store_error or "persisting runs",
             path=self.store.path if self.store else str(self.get_parameter("store_path").value),
-            runs_in_group=len(self._group_runs()),
+            runs_in_group=len(runs),
+            runs_in_memory_only=len(self._memory),
         )
         rec = self._recommendation
+        rec_level = OK
+        if rec is not None and rec.reason == "infeasible":
+            rec_level = ERROR
+        elif rec is not None and rec.reason == "limit":
+            rec_level = WARN
         recommendation = self._status(
             "recommendation",
-            ERROR if rec is not None and rec.reason == "infeasible" else OK,
+            rec_level,
             "none" if rec is None else f"{rec.feed_rate * 1000:.4g} mm/s ({rec.reason})",
             feed_rate=rec.feed_rate if rec else math.nan,
             runs=rec.runs if rec else 0,
             note=rec.note if rec else "",
+            limit_cap=self._limit_cap if self._limit_cap is not None else "none",
         )
         return [inputs, estimator, limits, pose, store, recommendation]
 
-    def _publish_diagnostics(self) -> None:
+    def _limits_status(self) -> DiagnosticStatus:
+        """Force, torque and joint-torque margins now; ERROR while (and LIMIT_HOLD s after) one is exceeded."""
+        on = self.online
+        cfg = self._config
+        force_lim, torque_lim = float(cfg["force_limit"]), float(cfg["torque_limit"])
+        force, torque = max(on.smoothed, 0.0), max(on.smoothed_torque, 0.0)
+        values: dict[str, Any] = {
+            "force": force,
+            "force_margin": force_lim - force,
+            "torque": torque,
+            "torque_margin": torque_lim - torque,
+        }
+        now_check = check_limits(force, torque, force_lim, torque_lim, self._joint_limit())
+        if now_check.joint_margin is not None:
+            values.update(joint_torque_margin=now_check.joint_margin, limiting_joint=now_check.limiting_joint)
+        held = self._limit_check if self._limit_check is not None and not self._limit_check.ok else None
+        recent = time.monotonic() - self._limit_exceeded_at <= LIMIT_HOLD
+        if not now_check.ok:
+            level, msg = ERROR, "limit exceeded: " + "; ".join(now_check.exceeded)
+        elif held is not None and recent:
+            level, msg = (
+                ERROR,
+                "limit exceeded (within the last {:g} s): {}".format(LIMIT_HOLD, "; ".join(held.exceeded)),
+            )
+        elif force_lim - force < 0.2 * force_lim or torque_lim - torque < 0.2 * torque_lim:
+            level, msg = WARN, "force/torque within 20 % of the limit"
+        else:
+            level, msg = OK, "within limits"
+        if self._limit_cap is not None:
+            values.update(feed_cap=self._limit_cap, cap_reason=self._limit_reason)
+            if level == OK:
+                level, msg = WARN, f"feed capped at {self._limit_cap * 1000:.4g} mm/s after: {self._limit_reason}"
+        values["limit_events"] = self.counters["limit_events"]
+        return self._status("limits", level, msg, **values)
+
+    def _publish_diagnostics(self, tick: bool = False) -> None:
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = self.diagnostics()
+        arr.status = self.diagnostics(tick=tick)
         self.pub_diag.publish(arr)
 
     def destroy_node(self) -> None:

@@ -1,0 +1,451 @@
+"""The twin node under faults (reliability catalogue, cases 1-7), over real rclpy and DDS.
+
+Each test injects one fault into a synthetic drilling run played to a TwinNode by a
+fake driver and asserts what the twin does: what it counts, says on /diagnostics and
+/rosout, publishes (always finite), and that it goes on estimating.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from ur5e_impulse_twin.core.robot import JOINT_NAMES
+from ur5e_impulse_twin.core.store import CalibrationStore, StoredRun
+from ur5e_impulse_twin.core.synth import SynthRun
+from ur5e_impulse_twin.ros.convert import make_joint_state
+
+from ros_harness import TwinRig, drilling_run, make_twin, ros_context, spin_until, values
+
+WRENCH_TOPIC = "/force_torque_sensor_broadcaster/wrench"
+FEED = 6e-4
+
+
+@pytest.fixture(scope="module")
+def run_a() -> SynthRun:
+    return drilling_run(FEED, 4242)
+
+
+@pytest.fixture(scope="module")
+def run_b() -> SynthRun:
+    return drilling_run(FEED, 4343, start=1.7e9 + 60.0)
+
+
+def _stamp(msg: Any) -> float:
+    return float(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+
+
+def _assert_everything_published_is_finite(rig: TwinRig) -> None:
+    for m in rig.measured.messages + rig.predicted.messages:
+        w = m.wrench
+        vals = [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z]
+        assert all(math.isfinite(v) for v in vals), vals
+    assert all(math.isfinite(m.inertia.m) and math.isfinite(m.inertia.izz) for m in rig.inertia.messages)
+    assert all(math.isfinite(m.data) and m.data > 0 for m in rig.feed.messages)
+
+
+def _estimate(rig: TwinRig, k: int = 0) -> dict[str, str]:
+    result = rig.results.messages[k]
+    v = values(result)
+    assert "effective_mass" in v, (result.message, v)
+    return v
+
+
+def _statuses(rig: TwinRig, name: str) -> list[Any]:
+    return [s for arr in rig.diagnostics.messages for s in arr.status if s.name.endswith(f": {name}")]
+
+
+# ---------------------------------------------------------------- case 1: NaN / Inf
+
+
+def test_nan_and_inf_samples_are_dropped_counted_warned_and_never_published(run_a: SynthRun, tmp_path: Path) -> None:
+    with ros_context() as ctx:
+        twin = make_twin(ctx, tmp_path / "store.sqlite", diagnostics_period=0.2)
+        rig = TwinRig(ctx, twin)
+        try:
+            msgs = rig.driver.messages(run_a)
+            bad_w = bad_j = 0
+            for k, (_, pub, msg) in enumerate(msgs):
+                if k % 37:
+                    continue
+                value = math.nan if k % 2 else math.inf
+                if pub is rig.driver.pub_w:
+                    vec = msg.wrench.force if (k // 37) % 2 else msg.wrench.torque
+                    setattr(vec, "xyz"[k % 3], -value)
+                    bad_w += 1
+                else:
+                    field = msg.velocity if (k // 37) % 2 else msg.position
+                    field[k % 6] = value
+                    bad_j += 1
+            assert bad_w > 50 and bad_j > 50
+            rig.play(msgs, results=1)
+            rig.spin(0.5)  # past a diagnostics period
+            c = twin.counters
+            assert (c["nan_wrench"], c["nan_joint_states"], c["nan_samples"]) == (bad_w, bad_j, bad_w + bad_j)
+            assert int(values(rig.status("inputs"))["nan_samples"]) == bad_w + bad_j
+            assert any(s.level == DiagnosticStatus.WARN and "nan wrench" in s.message for s in _statuses(rig, "inputs"))
+            # A dropped sample is a gap of 2 ms: the run is still estimated, as from clean data.
+            v = _estimate(rig)
+            assert float(v["effective_mass"]) == pytest.approx(run_a.truth.effective_mass, rel=0.05)
+            assert float(v["effective_inertia"]) == pytest.approx(run_a.truth.effective_inertia, rel=0.05)
+            _assert_everything_published_is_finite(rig)
+            assert len(rig.measured.messages) > 50
+            # Throttled: one warning per kind per 5 s, naming the field.
+            wrench_warnings = rig.warnings("wrench with non-finite")
+            joint_warnings = rig.warnings("joint_states with non-finite")
+            assert 1 <= len(wrench_warnings) <= 3 and 1 <= len(joint_warnings) <= 3
+            assert any(f in wrench_warnings[0] for f in ("force.", "torque."))
+            assert any(j in joint_warnings[0] for j in JOINT_NAMES)
+        finally:
+            rig.close()
+            twin.destroy_node()
+
+
+# ---------------------------------------------------------------- case 2: unusable joint states
+
+
+def test_unusable_joint_states_are_ignored_with_a_warning_naming_the_joints(run_a: SynthRun, tmp_path: Path) -> None:
+    with ros_context() as ctx:
+        twin = make_twin(ctx, tmp_path / "store.sqlite")
+        rig = TwinRig(ctx, twin)
+        try:
+            msgs = rig.driver.messages(run_a)
+            names = list(run_a.joint_names)
+            injected = 0
+            for k, (t, pub, _) in enumerate(msgs):
+                if pub is not rig.driver.pub_j or k % 23:
+                    continue
+                kind = injected % 3
+                if kind == 0:  # a UR5e joint missing
+                    keep = [i for i, n in enumerate(names) if n != "wrist_3_joint"]
+                    bad = make_joint_state(
+                        t, [names[i] for i in keep], run_a.position[0][keep], run_a.velocity[0][keep]
+                    )
+                elif kind == 1:  # another robot's joints only
+                    bad = make_joint_state(t, ["finger_left", "finger_right"], np.zeros(2), np.zeros(2))
+                else:  # lengths that disagree
+                    bad = make_joint_state(t, names, run_a.position[0], run_a.velocity[0])
+                    bad.position = list(bad.position)[:5]
+                msgs[k] = (t, pub, bad)
+                injected += 1
+            rig.play(msgs, results=1)
+            assert twin.counters["ignored_joint_states"] == injected > 30
+            missing = rig.warnings("lacks UR5e joint(s) wrist_3_joint")
+            foreign = rig.warnings("has finger_left, finger_right")
+            lengths = rig.warnings("lengths disagree (6/5/6) for joints")
+            # throttled per problem: one warning each per 5 s of playback
+            assert all(1 <= len(w) <= 3 for w in (missing, foreign, lengths)), rig.warnings("joint")
+            assert "shoulder_pan_joint" in foreign[0]  # names what it lacks
+            v = _estimate(rig)
+            assert float(v["effective_mass"]) == pytest.approx(run_a.truth.effective_mass, rel=0.05)
+            # Extra joints (a gripper) are ignored silently.
+            before = (twin.counters["ignored_joint_states"], len(rig.warnings("joint")))
+            t0 = float(run_a.joint_stamp[-1])
+            extra = [
+                (
+                    t0 + 0.002 * (i + 1),
+                    rig.driver.pub_j,
+                    make_joint_state(
+                        t0 + 0.002 * (i + 1),
+                        [*names, "gripper_joint"],
+                        np.append(run_a.position[-1], 0.0),
+                        np.append(run_a.velocity[-1], 0.0),
+                    ),
+                )
+                for i in range(20)
+            ]
+            rig.play(extra)
+            assert (twin.counters["ignored_joint_states"], len(rig.warnings("joint"))) == before
+        finally:
+            rig.close()
+            twin.destroy_node()
+
+
+# ---------------------------------------------------------------- case 3: time going backwards, repeating, jumping
+
+
+def test_repeated_and_reordered_stamps_never_give_a_bad_window() -> None:
+    """Core: windows are exactly k chip times long whatever the stamps do; the estimate is unchanged."""
+    from ur5e_impulse_twin.core.estimator import RunFacts
+    from ur5e_impulse_twin.core.online import FinishedRun, OnlineEstimator, WindowImpulse
+
+    run = drilling_run(FEED, 99)
+    perm = [run.joint_names.index(n) for n in JOINT_NAMES]
+
+    def feed(mutate: bool) -> tuple[OnlineEstimator, list[WindowImpulse], list[FinishedRun]]:
+        est = OnlineEstimator(RunFacts.from_dict(run.facts()))
+        events: list[Any] = []
+        samples: list[tuple[float, str, int]] = [(float(t), "j", k) for k, t in enumerate(run.joint_stamp)]
+        samples += [(float(t), "w", k) for k, t in enumerate(run.wrench_stamp)]
+        samples.sort()
+        out: list[tuple[float, str, int]] = []
+        for i, s in enumerate(samples):
+            out.append(s)
+            if mutate and i % 97 == 0:
+                out.append(s)  # repeated
+            if mutate and i % 151 == 0 and len(out) > 3:
+                out[-1], out[-2] = out[-2], out[-1]  # reordered by one sample
+        for t, kind, k in out:
+            if kind == "j":
+                est.add_joints(t, run.position[k][perm], run.velocity[k][perm])
+            else:
+                events += est.add_wrench(t, run.wrench[k])
+        wins = [e for e in events if isinstance(e, WindowImpulse)]
+        runs = [e for e in events if isinstance(e, FinishedRun)]
+        return est, wins, runs
+
+    clean, clean_w, clean_r = feed(False)
+    noisy, noisy_w, noisy_r = feed(True)
+    assert noisy.out_of_order > 100 and clean.out_of_order == 0
+    for wins, est in ((clean_w, clean), (noisy_w, noisy)):
+        lengths = np.array([w.end - w.start for w in wins])
+        assert len(wins) > 100
+        # exactly k chip times (to the resolution of a double at 1.7e9 s: 2.4e-7 s)
+        assert np.allclose(lengths, est._k * est.contact_time, rtol=0, atol=1e-6)
+        assert all(math.isfinite(w.linear_impulse) and math.isfinite(w.angular_impulse) for w in wins)
+    assert len(clean_r) == len(noisy_r) == 1
+    a, b = clean_r[0].estimate, noisy_r[0].estimate
+    assert a is not None and b is not None
+    assert b.effective_mass == pytest.approx(a.effective_mass, rel=0.01)
+    assert b.effective_inertia == pytest.approx(a.effective_inertia, rel=0.01)
+
+
+def test_time_jumps_discard_the_run_in_progress_and_the_twin_restarts(
+    run_a: SynthRun, run_b: SynthRun, tmp_path: Path
+) -> None:
+    with ros_context() as ctx:
+        twin = make_twin(ctx, tmp_path / "store.sqlite")
+        rig = TwinRig(ctx, twin)
+        try:
+            msgs = rig.driver.messages(run_a)
+            mid = 0.5 * sum(run_a.phases["full"])
+            cut = next(i for i, m in enumerate(msgs) if m[0] > mid)
+            # A looping bag: the recording starts again from its beginning in the middle of the cut.
+            rig.play(msgs[:cut])
+            assert twin.online.phase == "engaged"
+            rig.play(msgs, results=1)
+            assert twin.online.aborted_runs == 1 and "jumped" in twin.online.aborted[-1]
+            assert twin.online.time_jumps >= 1
+            # A clock step of an hour forward while idle, then the next run.
+            later = drilling_run(FEED, 4343, start=run_a.wrench_stamp[-1] + 3600.0)
+            rig.play(rig.driver.messages(later), results=2)
+            assert len(rig.results.messages) == 2
+            for k, truth in ((0, run_a.truth), (1, later.truth)):
+                v = _estimate(rig, k)
+                assert float(v["effective_mass"]) == pytest.approx(truth.effective_mass, rel=0.05)
+            est = values(rig.status("estimator")) if rig.diagnostics.messages else {}
+            if est:
+                assert int(est["aborted_runs"]) == 1
+            _assert_everything_published_is_finite(rig)
+        finally:
+            rig.close()
+            twin.destroy_node()
+
+
+# ---------------------------------------------------------------- case 4: input stops
+
+
+def test_input_stop_is_stale_naming_the_topic_holds_the_feed_and_resumes(
+    run_a: SynthRun, run_b: SynthRun, tmp_path: Path
+) -> None:
+    with ros_context() as ctx:
+        twin = make_twin(ctx, tmp_path / "store.sqlite", diagnostics_period=0.1, stale_timeout=0.3)
+        rig = TwinRig(ctx, twin)
+        try:
+            rig.play(rig.driver.messages(run_a), results=1)
+            assert spin_until(rig.executor, lambda: len(rig.feed.messages) >= 2, 5.0)
+            held, n_feed = rig.feed.messages[-1].data, len(rig.feed.messages)
+            # The wrench stops; joint states go on in real time for 1 s.
+            t0 = float(run_a.joint_stamp[-1])
+            perm = list(range(6))
+            for i in range(50):
+                t = t0 + 0.02 * (i + 1)
+                rig.driver.pub_j.publish(
+                    make_joint_state(t, run_a.joint_names, run_a.position[-1][perm], run_a.velocity[-1][perm])
+                )
+                rig.spin(0.02)
+            inputs = rig.status("inputs")
+            assert inputs.level == DiagnosticStatus.STALE
+            assert WRENCH_TOPIC in inputs.message and "/joint_states" not in inputs.message
+            assert "held" in inputs.message
+            # Everything stops.
+            rig.spin(0.6)
+            inputs = rig.status("inputs")
+            assert inputs.level == DiagnosticStatus.STALE and "/joint_states" in inputs.message
+            assert len(rig.feed.messages) == n_feed and rig.feed.messages[-1].data == held
+            assert float(values(rig.status("recommendation"))["feed_rate"]) == pytest.approx(held)
+            # Data returns: the twin resumes by itself.
+            seen = len(rig.diagnostics.messages)
+            rig.play(rig.driver.messages(run_b), results=2)
+            later = [s for arr in rig.diagnostics.messages[seen:] for s in arr.status if s.name.endswith(": inputs")]
+            assert any(s.level == DiagnosticStatus.OK and s.message == "receiving" for s in later)
+            v = _estimate(rig, 1)
+            assert float(v["effective_mass"]) == pytest.approx(run_b.truth.effective_mass, rel=0.05)
+        finally:
+            rig.close()
+            twin.destroy_node()
+
+
+# ---------------------------------------------------------------- case 5: sensor saturation
+
+
+def test_saturated_windows_are_excluded_flagged_and_the_run_marked(run_a: SynthRun, tmp_path: Path) -> None:
+    w = run_a.wrench.copy()
+    t = run_a.wrench_stamp
+    full = run_a.phases["full"]
+    seg = np.flatnonzero((t > full[0] + 1.0) & (t < full[0] + 1.3))
+    w[seg, 0] = 300.0  # lateral force at the sensor's range (300 N): clipped readings
+    with ros_context() as ctx:
+        twin = make_twin(ctx, tmp_path / "store.sqlite", diagnostics_period=0.2)
+        rig = TwinRig(ctx, twin)
+        try:
+            rig.play(rig.driver.messages(run_a, wrench=w), results=1)
+            result = rig.results.messages[0]
+            v = values(result)
+            assert int(v["saturated_samples"]) == seg.size
+            assert result.level == DiagnosticStatus.WARN and "sensor range" in result.message
+            assert "excluded" in v["notes"]
+            # The windows over the clipped samples are excluded: the estimate is that of the rest.
+            assert float(v["effective_mass"]) == pytest.approx(run_a.truth.effective_mass, rel=0.05)
+            assert twin.counters["saturated_windows"] >= 10
+            clipped = [m for m in rig.measured.messages if t[seg[0]] < _stamp(m) < t[seg[-1]]]
+            assert clipped == []  # no clipped impulse published
+            assert twin.online.saturated_samples == seg.size
+            assert any("saturated" in s for s in rig.warnings("FT sensor"))
+            assert any(s.level == DiagnosticStatus.WARN and "saturated" in s.message for s in _statuses(rig, "inputs"))
+        finally:
+            rig.close()
+            twin.destroy_node()
+
+
+# ---------------------------------------------------------------- case 6: limits exceeded
+
+
+@pytest.mark.parametrize("force_limit", [10.0, 3.0])
+def test_limit_exceeded_is_an_error_and_lowers_the_feed_at_once(
+    run_a: SynthRun, tmp_path: Path, force_limit: float
+) -> None:
+    """The run's 13.7 N exceed the limit: ERROR, the feed is lowered mid-run, below F_max f / F (eq 25)."""
+    f_min = 2e-4
+    with ros_context() as ctx:
+        twin = make_twin(ctx, tmp_path / "store.sqlite", force_limit=force_limit, diagnostics_period=0.2)
+        rig = TwinRig(ctx, twin)
+        try:
+            spin_until(rig.executor, lambda: len(rig.feed.messages) >= 1, 5.0)
+            first_feed = rig.feed.messages[-1].data
+            rig.play(rig.driver.messages(run_a), results=1)
+            kinds = [k for k, _ in rig.events]
+            first_result = kinds.index("result")
+            lowered = [x for k, x in rig.events[:first_result] if k == "feed" and x < first_feed]
+            assert lowered, rig.events  # at once: before the run ended
+            assert twin.counters["limit_events"] >= 1
+            force = float(values(rig.results.messages[0])["mean_force"])
+            assert force == pytest.approx(13.7, rel=0.05)
+            bound = FEED * force_limit / force  # eq 25 with the force growing with the feed
+            final = rig.feed.messages[-1].data
+            errors = [s for s in _statuses(rig, "limits") if s.level == DiagnosticStatus.ERROR]
+            assert errors and "force" in errors[0].message
+            assert rig.warnings("limit exceeded: force")
+            rec = rig.status("recommendation")
+            cap = float(values(rec)["limit_cap"])
+            if bound * 0.99 > f_min:
+                assert twin._limit_cap == pytest.approx(cap, rel=1e-5) and f_min <= cap <= bound
+                assert f_min <= final <= cap  # after the run: the explore/optimum feed, never above the cap
+                assert values(rig.status("limits"))["feed_cap"] == f"{cap:.6g}"
+            else:  # no feed in range meets the limit: the minimum, with ERROR
+                assert final == pytest.approx(f_min)
+                assert "(infeasible)" in rec.message and rec.level == DiagnosticStatus.ERROR
+            _assert_everything_published_is_finite(rig)
+        finally:
+            rig.close()
+            twin.destroy_node()
+
+
+def test_joint_torque_limit_scales_the_load() -> None:
+    """check_limits / lowered_feed with a joint-torque limit (core, eq 25's joint constraint)."""
+    from ur5e_impulse_twin.core.limits import check_limits, lowered_feed
+    from ur5e_impulse_twin.core.optimize import JointTorqueLimit
+
+    jl = JointTorqueLimit(
+        gravity=np.array([0.0, 20.0, 5.0, 0.0, 0.0, 0.0]),
+        force_column=np.array([0.0, 0.5, 0.2, 0.0, 0.0, 0.0]),
+        torque_column=np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1.0]),
+        effort_max=np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0]),
+    )
+    ok = check_limits(100.0, 1.0, 300.0, 10.0, jl)
+    assert ok.ok and ok.joint_margin == pytest.approx(28.0 - 1.0) and ok.limiting_joint == "wrist_3_joint"
+    over = check_limits(300.0, 1.0, 400.0, 10.0, jl)  # shoulder: 20 + 0.5 * 300 = 170 N m > 150
+    assert not over.ok and over.limiting_joint == "shoulder_lift_joint" and "joint torque" in over.exceeded[0]
+    assert over.load_scale == pytest.approx(130.0 / 150.0)
+    new = lowered_feed(6e-4, over)
+    assert new == pytest.approx(6e-4 * 130.0 / 150.0 * 0.9)
+    # at the lowered feed (load scaled with the feed) every limit holds
+    s = new / 6e-4
+    assert check_limits(300.0 * s, 1.0 * s, 400.0, 10.0, jl).ok
+    # gravity alone over a limit: no load is safe
+    heavy = JointTorqueLimit(jl.gravity * 8.0, jl.force_column, jl.torque_column, jl.effort_max)
+    assert check_limits(1.0, 0.0, 400.0, 10.0, heavy).load_scale == 0.0
+
+
+# ---------------------------------------------------------------- case 7: near-singular poses
+
+
+def _seed_store(path: Path, run: SynthRun) -> None:
+    """Two calibration runs of the twin's group, so it can predict (M*, I* from the truth)."""
+    f = run.spec
+    with CalibrationStore(path) as store:
+        for feed in (3e-4, 8e-4):
+            store.add(
+                StoredRun(
+                    task=f.task,
+                    material=f.material,
+                    rpm=f.rpm,
+                    teeth=f.cutter.teeth,
+                    diameter=f.cutter.diameter,
+                    robot="rigid",
+                    feed_rate=feed,
+                    effective_mass=run.truth.effective_mass,
+                    effective_mass_std=0.01,
+                    effective_inertia=run.truth.effective_inertia,
+                    effective_inertia_std=1e-8,
+                    linear_impulse=0.5,
+                    angular_impulse=1e-3,
+                    mean_force=run.truth.force * feed / FEED,
+                    mean_torque=run.truth.torque * feed / FEED,
+                    chip_windows=100,
+                    source="test",
+                )
+            )
+
+
+@pytest.mark.parametrize("threshold", [1e-3, 0.1])
+def test_near_singular_pose_withholds_predictions_and_says_so(
+    run_a: SynthRun, tmp_path: Path, threshold: float
+) -> None:
+    """The run's pose has |det J| = 0.068: below a 0.1 threshold it counts as near-singular."""
+    store = tmp_path / "store.sqlite"
+    _seed_store(store, run_a)
+    with ros_context() as ctx:
+        twin = make_twin(ctx, store, manipulability_threshold=threshold, diagnostics_period=0.2)
+        rig = TwinRig(ctx, twin)
+        try:
+            rig.play(rig.driver.messages(run_a), results=1)
+            assert len(rig.measured.messages) > 50
+            pose = rig.status("pose")
+            w = float(values(pose)["manipulability"])
+            assert 0.05 < w < 0.09
+            if threshold > w:
+                assert rig.predicted.messages == []
+                assert pose.level == DiagnosticStatus.WARN and "predictions withheld" in pose.message
+            else:
+                assert len(rig.predicted.messages) > 50
+                assert pose.level == DiagnosticStatus.OK
+            _assert_everything_published_is_finite(rig)
+        finally:
+            rig.close()
+            twin.destroy_node()
