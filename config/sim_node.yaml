@@ -16,6 +16,8 @@
     # topics: [/force_torque_sensor_broadcaster/wrench]     # empty / unset: every topic of the bag
     # remap: ["/joint_states:=joint_states"]                 # from:=to; a relative "to" follows the namespace
     loop: false
+    loop_min_period: 0.1         # s of bag time (scaled by rate): shortest loop pass (a 1-message bag doesn't flood)
+    max_gap: 1.0                 # s: a longer jump in log time plays as this long (0: every gap in full)
     start_offset: 0.0            # s into each bag
     clock_frequency: 0.0         # Hz of /clock with the bag time (0: no /clock), like --clock
     start_paused: false          # then ~/resume, ~/toggle_paused, ~/play_next (std_srvs/Trigger)

@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 import rclpy
 from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import Log
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
 from rclpy.executors import SingleThreadedExecutor
@@ -32,6 +33,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, String
@@ -39,7 +42,7 @@ from std_srvs.srv import Trigger
 
 from ur5e_impulse_twin.bag.errors import BagError
 from ur5e_impulse_twin.bag.reader import read_messages
-from ur5e_impulse_twin.bag.writer import JOINT_STATES_TOPIC, WRENCH_TOPIC, write_run_bag
+from ur5e_impulse_twin.bag.writer import DRIVER_QOS, JOINT_STATES_TOPIC, WRENCH_TOPIC, write_run_bag
 from ur5e_impulse_twin.core.errors import ModelError, TwinError
 from ur5e_impulse_twin.core.synth import (
     DRIVER_JOINT_ORDER,
@@ -225,6 +228,129 @@ def last_status(listener: Listener, topic: str = "/sim_node/status") -> dict[str
     return dict(json.loads(listener.messages(topic)[-1].data))
 
 
+# --------------------------------------------------------------------------- small hand-made bags
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+T0 = 1_700_000_000 * 1_000_000_000  # ns: the log time hand-made bags start at
+HOUR = 3600 * 1_000_000_000  # ns
+GARBAGE = b"\x00\x01\x00\x00garbage"  # a CDR header and then nothing a WrenchStamped can be read from
+
+
+def _cdr(topic: str, index: int, stamp: int) -> bytes:
+    """A driver message numbered ``index`` (wrench force.x / joint position[0]), header stamp ``stamp`` [ns]."""
+    t = TYPESTORE.types
+    header = t["std_msgs/msg/Header"](
+        stamp=t["builtin_interfaces/msg/Time"](sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000),
+        frame_id="tool0_controller" if topic == WRENCH_TOPIC else "",
+    )
+    if topic == WRENCH_TOPIC:
+        vec = t["geometry_msgs/msg/Vector3"]
+        wrench = t["geometry_msgs/msg/Wrench"](force=vec(x=float(index), y=0.0, z=0.0), torque=vec(x=0.0, y=0.0, z=0.0))
+        msg: Any = t["geometry_msgs/msg/WrenchStamped"](header=header, wrench=wrench)
+    else:
+        zeros = np.zeros(6)
+        position = zeros.copy()
+        position[0] = index
+        msg = t["sensor_msgs/msg/JointState"](
+            header=header, name=list(DRIVER_JOINT_ORDER), position=position, velocity=zeros, effort=zeros
+        )
+    return bytes(TYPESTORE.serialize_cdr(msg, msg.__msgtype__))
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One message of a hand-made bag, in the order it is written."""
+
+    topic: str
+    log_ns: int
+    stamp_ns: int
+    index: int
+    garbage: bool = False
+
+
+def _series(
+    topics: tuple[str, ...], start: int, count: int, *, period: int = 2_000_000, by: int = 0, first: int = 0
+) -> list[Entry]:
+    """``count`` messages per topic every ``period`` [ns] from log time ``start``, numbered from ``first``;
+    header stamps are the log times shifted by ``by`` [ns]."""
+    return [
+        Entry(topic, start + k * period, start + k * period + by, first + k) for k in range(count) for topic in topics
+    ]
+
+
+def write_bag(path: Path, entries: list[Entry]) -> Path:
+    """A rosbag2 MCAP bag of ``entries`` (written in the given order, with the driver QoS)."""
+    writer = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+    with writer:
+        conns: dict[str, Any] = {}
+        for topic in dict.fromkeys(e.topic for e in entries):
+            msgtype = "geometry_msgs/msg/WrenchStamped" if topic == WRENCH_TOPIC else "sensor_msgs/msg/JointState"
+            conns[topic] = writer.add_connection(topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=[DRIVER_QOS])
+        for e in entries:
+            writer.write(conns[e.topic], e.log_ns, GARBAGE if e.garbage else _cdr(e.topic, e.index, e.stamp_ns))
+    return path
+
+
+def in_bag_order(entries: list[Entry], topic: str) -> list[Entry]:
+    """What a replay plays of ``topic``: log-time order (as ``ros2 bag play``), ties in the written order."""
+    return sorted((e for e in entries if e.topic == topic), key=lambda e: e.log_ns)
+
+
+def index_of(msg: Any) -> int:
+    return round(float(msg.wrench.force.x if isinstance(msg, WrenchStamped) else msg.position[0]))
+
+
+def rosout(listener: Listener) -> Received:
+    """The /rosout log (reliable, transient local: what was logged before it matched arrives too)."""
+    return listener.listen("/rosout", Log, latched_qos(1000))
+
+
+def logged(log: Received, level: int, *fragments: str) -> list[str]:
+    """The sim node's /rosout lines at ``level`` (Log.WARN, Log.ERROR) containing every fragment."""
+    return [
+        m.msg
+        for m in log.messages()
+        if m.name.endswith("sim_node") and m.level == level and all(f in m.msg for f in fragments)
+    ]
+
+
+def latched_qos(depth: int) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+@dataclass
+class Arrivals:
+    """Messages of a topic with the monotonic time each arrived."""
+
+    msg_type: Any
+    items: list[tuple[float, bytes]] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def messages(self) -> list[Any]:
+        return [deserialize_message(x, self.msg_type) for _, x in self.items]
+
+    def times(self) -> list[float]:
+        return [t for t, _ in self.items]
+
+
+def arrivals(listener: Listener, topic: str, msg_type: Any) -> Arrivals:
+    got = Arrivals(msg_type)
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50000, reliability=ReliabilityPolicy.RELIABLE)
+
+    def arrived(raw: Any) -> None:
+        got.items.append((time.monotonic(), bytes(raw)))
+
+    listener.node.create_subscription(msg_type, topic, arrived, qos, raw=True)
+    return got
+
+
 # --------------------------------------------------------------------------- ROS-free pieces
 
 
@@ -404,6 +530,191 @@ def test_runtime_rate_is_validated(ros: Ros, bags: tuple[Bag, Bag]) -> None:
     assert sim.get_parameter("rate").value == 2.5
 
 
+@pytest.mark.parametrize("present", [JOINT_STATES_TOPIC, WRENCH_TOPIC])
+def test_a_bag_with_one_driver_topic_replays_it_and_names_the_missing_one(
+    ros: Ros, tmp_path: Path, present: str
+) -> None:
+    missing = WRENCH_TOPIC if present == JOINT_STATES_TOPIC else JOINT_STATES_TOPIC
+    entries = _series((present,), T0, 150)  # 0.3 s at 500 Hz
+    bag = write_bag(tmp_path / "one_topic", entries)
+    listener = ros.listener()
+    log = rosout(listener)
+    kinds = {JOINT_STATES_TOPIC: JointState, WRENCH_TOPIC: WrenchStamped}
+    played = listener.listen(present, kinds[present])
+    absent = listener.listen(missing, kinds[missing])
+    listener.listen("/sim_node/status", String, latched())
+    sim = ros.sim(bags=[str(bag)], rate=2.0, wait_for_subscribers=1)
+    assert ros.spin_until(sim.finished.done, 10.0)
+    assert ros.spin_until(lambda: len(played) >= len(entries), 3.0)
+    ros.spin_for(0.1)
+    # It plays all of what is there, in order, the stamps the bag's, and finishes normally.
+    assert sim.exit_code == 0 and sim.state == "done"
+    msgs = played.messages()
+    assert [index_of(m) for m in msgs] == [e.index for e in entries]
+    assert [stamp_ns(m.header.stamp) for m in msgs] == [e.stamp_ns for e in entries]
+    assert len(absent) == 0
+    # It says so: one warning naming the bag and the missing topic, and ~/status lists it.
+    assert ros.spin_until(lambda: bool(logged(log, Log.WARN, str(bag), missing)), 3.0)
+    warning = logged(log, Log.WARN, str(bag), missing)
+    assert len(warning) == 1 and f"replaying {present} only" in warning[0], warning
+    assert ros.spin_until(lambda: last_status(listener)["state"] == "done", 2.0)
+    status = last_status(listener)
+    assert status["missing_topics"] == [missing]
+    assert status["counts"] == {present: len(entries)}
+
+
+JUMPS = {
+    # two recordings an hour apart in one bag
+    "forward": lambda: (
+        _series((JOINT_STATES_TOPIC, WRENCH_TOPIC), T0, 100)
+        + _series((JOINT_STATES_TOPIC, WRENCH_TOPIC), T0 + HOUR, 100, first=100)
+    ),
+    # concatenated the other way round: the second recording is an hour older; played in log-time order
+    "backward": lambda: (
+        _series((JOINT_STATES_TOPIC, WRENCH_TOPIC), T0, 100)
+        + _series((JOINT_STATES_TOPIC, WRENCH_TOPIC), T0 - HOUR, 100, first=100)
+    ),
+    # log time runs on, the robot's clock (header stamps) went back an hour: nothing to shorten
+    "stamps_back": lambda: (
+        _series((JOINT_STATES_TOPIC, WRENCH_TOPIC), T0, 100)
+        + _series((JOINT_STATES_TOPIC, WRENCH_TOPIC), T0 + 200_000_000, 100, by=-HOUR, first=100)
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", list(JUMPS))
+def test_a_jump_in_log_time_plays_as_max_gap_and_every_message_in_bag_order(
+    ros: Ros, tmp_path: Path, kind: str
+) -> None:
+    entries = JUMPS[kind]()
+    bag = write_bag(tmp_path / f"jump_{kind}", entries)
+    expected = in_bag_order(entries, WRENCH_TOPIC)
+    jumps = 0 if kind == "stamps_back" else 1
+    listener = ros.listener()
+    log = rosout(listener)
+    wrenches = arrivals(listener, WRENCH_TOPIC, WrenchStamped)
+    joints = listener.listen(JOINT_STATES_TOPIC, JointState)
+    clock = listener.listen(
+        "/clock",
+        ClockMsg,
+        QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT),
+    )
+    listener.listen("/sim_node/status", String, latched())
+    t0 = time.monotonic()
+    sim = ros.sim(bags=[str(bag)], rate=2.0, max_gap=0.8, clock_frequency=100.0, wait_for_subscribers=1)
+    assert sim.get_parameter("max_gap").value == 0.8
+    assert ros.spin_until(sim.finished.done, 10.0)
+    elapsed = time.monotonic() - t0
+    assert ros.spin_until(lambda: len(wrenches) >= len(expected) and len(joints) >= len(expected), 3.0)
+    assert sim.exit_code == 0
+    # Every message, in the bag's (log-time) order, with the bag's own stamps; no hour-long sleep.
+    msgs = wrenches.messages()
+    assert [index_of(m) for m in msgs] == [e.index for e in expected]
+    assert [stamp_ns(m.header.stamp) for m in msgs] == [e.stamp_ns for e in expected]
+    assert [index_of(m) for m in joints.messages()] == [e.index for e in in_bag_order(entries, JOINT_STATES_TOPIC)]
+    # 2 x 0.2 s of data (+ 0.8 s for the gap) at rate 2: ~0.2 s (~0.6 s); bounded, and the gap is really played
+    gaps = np.diff(wrenches.times())
+    assert elapsed < 5.0
+    if jumps:
+        assert 0.8 / 2.0 - 0.1 < gaps.max() < 0.8 / 2.0 + 0.3, gaps.max()
+        assert int(np.argmax(gaps)) == 99  # between the two recordings
+    else:
+        assert gaps.max() < 0.2
+    assert ros.spin_until(lambda: last_status(listener)["state"] == "done", 2.0)
+    assert last_status(listener)["time_jumps"] == jumps
+    assert ros.spin_until(lambda: len(logged(log, Log.WARN, str(bag), "jumps forward")) == jumps, 2.0)
+    warnings = logged(log, Log.WARN, str(bag), "jumps forward")
+    assert all("3599.8" in w and "max_gap 0.8 s" in w for w in warnings), warnings
+    # /clock follows the bag's log time: monotonic within each recording, one jump between them.
+    times = [stamp_ns(m.clock) for m in clock.messages()]
+    first, second = expected[0].log_ns, expected[100].log_ns
+    assert len(times) > 10
+    if jumps:
+        split = next(k for k, t in enumerate(times) if t >= second)
+        head, tail = times[:split], times[split:]
+        assert head == sorted(head) and tail == sorted(tail) and head and tail
+        assert all(first <= t <= expected[99].log_ns + 800_000_000 for t in head)
+        assert all(second <= t <= expected[-1].log_ns for t in tail)
+    else:
+        assert times == sorted(times) and all(first <= t <= expected[-1].log_ns for t in times)
+
+
+def _pass_starts(got: Arrivals, per_pass: int) -> list[float]:
+    return got.times()[::per_pass]
+
+
+def test_loop_over_a_bag_shorter_than_a_second_keeps_its_period(ros: Ros, tmp_path: Path) -> None:
+    entries = _series((WRENCH_TOPIC,), T0, 100)  # 0.198 s
+    bag = write_bag(tmp_path / "short", entries)
+    duration = (entries[-1].log_ns - entries[0].log_ns) * 1e-9
+    listener = ros.listener()
+    wrenches = arrivals(listener, WRENCH_TOPIC, WrenchStamped)
+    status = listener.listen("/sim_node/status", String, latched())
+    sim = ros.sim(bags=[str(bag)], rate=1.0, loop=True, wait_for_subscribers=1)
+    assert ros.spin_until(lambda: len(wrenches) >= 1, 5.0)
+    cpu0, wall0 = time.process_time(), time.monotonic()
+    assert ros.spin_until(lambda: len(wrenches) >= 4 * len(entries) + 1, 5.0)
+    cpu, wall = time.process_time() - cpu0, time.monotonic() - wall0
+    assert not sim.finished.done()
+    # The same messages each pass, in order, with the bag's stamps.
+    msgs = wrenches.messages()[: 4 * len(entries)]
+    assert [index_of(m) for m in msgs] == 4 * [e.index for e in entries]
+    assert [stamp_ns(m.header.stamp) for m in msgs] == 4 * [e.stamp_ns for e in entries]
+    # Each pass takes the bag's duration (the next starts right after its last message, as ros2 bag play --loop)
+    periods = np.diff(_pass_starts(wrenches, len(entries))[:5])
+    assert np.all(periods > duration - 0.05) and np.all(periods < duration + 0.1), periods
+    assert cpu < 0.7 * wall, (cpu, wall)  # no busy loop
+    assert ros.spin_until(lambda: json.loads(status.messages()[-1].data)["pass"] >= 3, 2.0)
+
+
+@pytest.mark.parametrize("shape", ["one_message", "one_instant"])
+def test_loop_over_a_zero_duration_bag_honours_loop_min_period(ros: Ros, tmp_path: Path, shape: str) -> None:
+    count = 1 if shape == "one_message" else 5
+    entries = [Entry(WRENCH_TOPIC, T0, T0 + k, k) for k in range(count)]  # all at one log time
+    bag = write_bag(tmp_path / shape, entries)
+    listener = ros.listener()
+    wrenches = arrivals(listener, WRENCH_TOPIC, WrenchStamped)
+    rate, min_period = 2.0, 0.1 if shape == "one_message" else 0.2
+    sim = ros.sim(bags=[str(bag)], rate=rate, loop=True, loop_min_period=min_period, wait_for_subscribers=1)
+    assert ros.spin_until(lambda: len(wrenches) >= 1, 5.0)
+    cpu0, wall0 = time.process_time(), time.monotonic()
+    ros.spin_for(1.0)
+    cpu, wall = time.process_time() - cpu0, time.monotonic() - wall0
+    assert not sim.finished.done()
+    period = min_period / rate  # wall clock: 0.05 s, 0.1 s
+    n = len(wrenches)
+    passes = n // count
+    assert wall / period * 0.5 <= passes <= wall / period + 3, (passes, wall, period)  # no flood
+    msgs = wrenches.messages()[: passes * count]
+    assert [index_of(m) for m in msgs] == passes * [e.index for e in entries]
+    assert [stamp_ns(m.header.stamp) for m in msgs] == passes * [e.stamp_ns for e in entries]
+    starts = np.diff(_pass_starts(wrenches, count)[:passes])
+    assert np.median(starts) > 0.8 * period, starts
+    assert cpu < 0.7 * wall, (cpu, wall)  # no busy loop
+
+
+def test_a_message_that_cannot_be_deserialised_is_skipped_with_an_error(ros: Ros, tmp_path: Path) -> None:
+    entries = _series((WRENCH_TOPIC,), T0, 60)
+    entries[20] = Entry(WRENCH_TOPIC, entries[20].log_ns, 0, 20, garbage=True)
+    bag = write_bag(tmp_path / "bad_message", entries)
+    listener = ros.listener()
+    log = rosout(listener)
+    wrenches = listener.listen(WRENCH_TOPIC, WrenchStamped)
+    listener.listen("/sim_node/status", String, latched())
+    sim = ros.sim(bags=[str(bag)], rate=2.0, rewrite_timestamps=True, wait_for_subscribers=1)
+    assert ros.spin_until(sim.finished.done, 10.0)
+    assert ros.spin_until(lambda: len(wrenches) >= len(entries) - 1, 3.0)
+    ros.spin_for(0.1)
+    # The rest plays on (stamps rewritten, data kept); the bad one is skipped, named in one error line.
+    assert sim.exit_code == 0 and sim.state == "done"
+    assert [index_of(m) for m in wrenches.messages()] == [e.index for e in entries if not e.garbage]
+    assert ros.spin_until(lambda: bool(logged(log, Log.ERROR, str(bag), WRENCH_TOPIC)), 3.0)
+    errors = logged(log, Log.ERROR)
+    assert len(errors) == 1 and f"log time {entries[20].log_ns} ns cannot be deserialised" in errors[0], errors
+    assert ros.spin_until(lambda: last_status(listener)["state"] == "done", 2.0)
+    assert last_status(listener)["undecodable"] == {WRENCH_TOPIC: 1}
+
+
 BAD_INPUTS = [
     ({"bags": ["{missing}"]}, BagError, "does not exist"),
     ({"bags": ["{a}"], "topics": ["/nope"]}, SimConfigError, "/nope"),
@@ -565,16 +876,25 @@ def test_executable_replays_a_bag_to_another_process(ros: Ros, bags: tuple[Bag, 
     assert [stamp_ns(m.header.stamp) for m in wrenches.messages()] == list(bag.wrench_stamps)
 
 
-def test_executable_with_a_missing_bag_exits_2_with_one_error_line(tmp_path: Path) -> None:
-    missing = tmp_path / "no_such_bag"
+@pytest.mark.parametrize(
+    ("kind", "why"),
+    [("missing", "does not exist"), ("empty_directory", "empty"), ("not_a_bag", "not a rosbag2 bag")],
+)
+def test_executable_with_a_missing_bag_exits_2_with_one_error_line(tmp_path: Path, kind: str, why: str) -> None:
+    path = tmp_path / kind
+    if kind == "empty_directory":
+        path.mkdir()
+    elif kind == "not_a_bag":
+        path.write_text("recorded with a phone\n")
     log = tmp_path / "sim_node.log"
-    proc = _start(["--ros-args", "-p", f"bags:=[{missing}]"], log)
+    proc = _start(["--ros-args", "-p", f"bags:=[{path}]"], log)
     try:
         proc.wait(timeout=30)
     finally:
         _reap(proc)
     output = log.read_text()
     assert proc.returncode == 2, output
-    errors = [line for line in output.splitlines() if "ERROR" in line]
-    assert len(errors) == 1 and str(missing) in errors[0], output
+    # It exits at once, having said one thing: one error line naming the path and what is wrong with it.
+    lines = output.strip().splitlines()
+    assert len(lines) == 1 and "ERROR" in lines[0] and str(path) in lines[0] and why in lines[0], output
     assert "Traceback" not in output

@@ -8,7 +8,13 @@ It publishes what the UR ROS 2 driver publishes, ``/joint_states``
   offset, delay, topic selection, remaps, ``/clock``, pause/resume/play-next
   services), several bags one after another, each topic with the QoS its
   recorder offered. Raw CDR bytes go out unchanged unless header stamps are
-  rewritten to now.
+  rewritten to now. Messages play in log-time order; a jump in log time longer
+  than ``max_gap`` plays as ``max_gap`` (a bag made of two recordings an hour
+  apart does not sleep an hour), and a loop pass lasts at least
+  ``loop_min_period`` (a one-message bag does not flood). A bag lacking one of
+  the driver topics is replayed with a warning naming it (and ``~/status``
+  lists it); a message that cannot be deserialised (when stamps are
+  rewritten) is skipped with an error naming the bag and topic.
 - **live**: synthesizes machining runs (``core.synth``) hole after hole and
   publishes them as they fall due, stamped with the node clock; it can take the
   feed of each later hole from a twin's latched recommendation (closing the
@@ -105,6 +111,12 @@ MAX_FEED_RATE: Final = 0.05
 TICK_PERIOD: Final = 0.004  # s: publish everything due, 250 times a second
 MAX_PER_TICK: Final = 20000  # messages; bounds a tick when the rate is huge
 STATUS_PERIOD: Final = 1.0  # s
+#: The topics of the UR driver that a replay stands in for; a bag lacking one is replayed with a warning.
+DRIVER_TOPICS: Final = (JOINT_STATES_TOPIC, WRENCH_TOPIC)
+#: A looped bag up to this size [bytes of messages] is kept in memory after its first pass, so a short
+#: bag looped fast does not reopen its files many times a second.
+LOOP_CACHE_BYTES: Final = 64 * 1024 * 1024
+JUMP_WARNINGS: Final = 5  # log-time jumps warned one by one; the rest are counted in ~/status
 
 Array = NDArray[np.float64]
 
@@ -277,6 +289,7 @@ class BagSource:
     end_ns: int
     message_count: int  # messages of the played topics (index counts)
     topic_counts: tuple[tuple[str, int], ...] = ()  # (topic, messages) of the played topics
+    missing: tuple[str, ...] = ()  # driver topics (of those asked for) this bag has no messages of
 
     @property
     def duration_s(self) -> float:
@@ -311,7 +324,9 @@ def plan_bags(
     """Check the bags of a replay and decide what is played from each; return (sources, outputs, notes).
 
     ``topics`` selects (empty: every topic of each bag whose message type this
-    Python has; the others are skipped with a note). Raises BagError (a path that
+    Python has; the others are skipped with a note). A bag without messages of
+    a driver topic (of those selected) is played with a note naming the topic
+    (``BagSource.missing``). Raises BagError (a path that
     is no bag, a bag of which nothing is readable) or SimConfigError (an asked-for
     topic in none of the bags, a bag with nothing to play, types that disagree
     between bags or are not installed, an offset past a bag's end), each naming
@@ -382,7 +397,13 @@ def plan_bags(
                 f"{where}: start_offset {start_offset:g} s is past its end (it lasts {info.duration_s:.3f} s)"
             )
         counts = tuple((t.name, t.message_count) for t in info.topics if t.name in chosen)
-        sources.append(BagSource(path, tuple(chosen), first, info.end_ns, sum(n for _, n in counts), counts))
+        missing = tuple(t for t in DRIVER_TOPICS if (not wanted or t in wanted) and t not in chosen)
+        if missing:
+            notes.append(
+                f"{where}: has no {' and no '.join(missing)} messages, so nothing is published on "
+                f"{'them' if len(missing) > 1 else 'it'} from this bag; replaying {', '.join(chosen)} only"
+            )
+        sources.append(BagSource(path, tuple(chosen), first, info.end_ns, sum(n for _, n in counts), counts, missing))
     absent = [t for t in wanted if t not in seen]
     if absent:
         raise SimConfigError(f"topic(s) {', '.join(absent)} are in none of the bags ({_listing(sorted(seen))})")
@@ -467,6 +488,22 @@ PARAMETERS: Final[tuple[_Param, ...]] = (
     ),
     _Param("start_paused", False, "bag mode: start paused (~/resume, ~/play_next, ~/toggle_paused)"),
     _Param(
+        "max_gap",
+        1.0,
+        "bag mode: a jump forward in log time longer than this [s of bag time] plays as this long "
+        "(a bag of recordings hours apart does not sleep for hours); 0: play every gap in full",
+        read_only=False,
+        fp_range=(0.0, 1e9),
+    ),
+    _Param(
+        "loop_min_period",
+        0.1,
+        "bag mode, loop: a pass over the bags lasts at least this long [s of bag time, scaled by rate], "
+        "so a bag of one message or one instant does not flood",
+        read_only=False,
+        fp_range=(1e-3, 3600.0),
+    ),
+    _Param(
         "rewrite_timestamps",
         False,
         "bag mode: set header stamps to the node clock's now (else the recorded bytes go out unchanged)",
@@ -507,14 +544,29 @@ PARAMETERS: Final[tuple[_Param, ...]] = (
 # --------------------------------------------------------------------------- the node
 
 
+@dataclass(eq=False)
+class _Segment:
+    """A stretch of a replay where play time follows log time: log time ``first_log`` plays at ``base_play`` [ns].
+
+    A replay is one segment per bag and pass, split further where the log time
+    jumps (a gap longer than max_gap, a step back).
+    """
+
+    pass_index: int
+    source: int
+    base_play: int
+    first_log: int
+
+
 @dataclass
 class _Pending:
-    """The next message of a replay, with the play time it falls due at [ns]."""
+    """The next message of a replay, with the play time it falls due at [ns] and its segment."""
 
     source: int
     pass_index: int
     raw: RawMessage
     play_ns: int
+    segment: _Segment
 
 
 @dataclass
@@ -619,6 +671,10 @@ class SimNode(Node):
                 self._loop = bool(p.value)
             elif p.name == "rewrite_timestamps":
                 self._rewrite = bool(p.value)
+            elif p.name == "max_gap":
+                self._max_gap_ns = round(float(p.value) * 1e9)
+            elif p.name == "loop_min_period":
+                self._loop_min_ns = round(float(p.value) * 1e9)
             elif p.name == "follow_recommendation":
                 self._follow = bool(p.value)
             elif p.name == "exit_when_done":
@@ -692,6 +748,8 @@ class SimNode(Node):
         self._outputs = outputs
         self._loop = bool(v["loop"])
         self._rewrite = bool(v["rewrite_timestamps"])
+        self._max_gap_ns = round(float(v["max_gap"]) * 1e9)
+        self._loop_min_ns = round(float(v["loop_min_period"]) * 1e9)
         self._clock_source = Clock(clock_type=ClockType.STEADY_TIME)
         self._publishers_by_topic: dict[str, Publisher] = {}
         for topic, out in outputs.items():
@@ -702,9 +760,15 @@ class SimNode(Node):
         self._published = 0
         self._pending: _Pending | None = None
         self._exhausted = False
-        self._segment: tuple[int, int] | None = None
-        self._seg_base = 0
-        self._last_play = 0
+        self._segment: _Segment | None = None
+        self._prev_segment: _Segment | None = None  # where the bag time runs in a shortened gap before _segment
+        self._pass_start = 0  # play time [ns] the current pass starts at
+        self._last_log = 0  # log time [ns] of the last message read
+        self._last_play = 0  # its play time [ns]
+        self._jumps = 0  # log-time gaps shortened and steps back met
+        self._pass_logged_ns = 0
+        self._jump_warnings = 0
+        self._undecodable = dict.fromkeys(outputs, 0)  # messages skipped: cannot be deserialised
         self._current_bag = -1
         self._pass = 0
         self._started_ns = 0
@@ -775,18 +839,39 @@ class SimNode(Node):
         return True
 
     def _bag_messages(self) -> Iterator[tuple[int, int, RawMessage]]:
+        """(bag index, pass, message) of the replay in order; a looped bag is kept in memory if it is small."""
+        cache: dict[int, list[RawMessage]] = {}
+        cached_bytes = 0
         for pass_index in itertools.count():
             for i, src in enumerate(self._sources):
                 self._current_bag, self._pass = i, pass_index
-                if len(self._sources) > 1 or pass_index > 0:
+                now = self._now_ns()
+                if (len(self._sources) > 1 or pass_index > 0) and (
+                    pass_index == 0 or now - self._pass_logged_ns >= 1_000_000_000  # a fast loop: once a second
+                ):
+                    self._pass_logged_ns = now
                     self.get_logger().info(
                         f"playing bag {i + 1}/{len(self._sources)} {str(src.path)!r}"
                         + (f" (pass {pass_index + 1})" if pass_index else "")
                     )
+                if i in cache:
+                    for raw in cache[i]:
+                        yield i, pass_index, raw
+                    continue
+                keep: list[RawMessage] | None = [] if self._loop else None
                 with read_raw(src.path, src.topics) as stream:
                     for raw in stream:
-                        if raw.log_time_ns >= src.first_ns:
-                            yield i, pass_index, raw
+                        if raw.log_time_ns < src.first_ns:
+                            continue
+                        if keep is not None:
+                            cached_bytes += len(raw.rawdata)
+                            if cached_bytes > LOOP_CACHE_BYTES:
+                                keep = None  # too big to keep: every pass reads it again
+                            else:
+                                keep.append(raw)
+                        yield i, pass_index, raw
+                if keep is not None:
+                    cache[i] = keep
             if not self._loop:
                 return
 
@@ -797,19 +882,96 @@ class SimNode(Node):
             except StopIteration:
                 self._exhausted = True
                 return None
-            if self._segment != (pass_index, source):
-                self._segment = (pass_index, source)
-                self._seg_base = self._last_play
-            play = self._seg_base + raw.log_time_ns - self._sources[source].first_ns
-            self._pending = _Pending(source, pass_index, raw, play)
+            segment = self._place(source, pass_index, raw)
+            play = segment.base_play + raw.log_time_ns - segment.first_log
+            self._last_log, self._last_play = raw.log_time_ns, play
+            self._pending = _Pending(source, pass_index, raw, play, segment)
         return self._pending
 
-    def _emit(self, item: _Pending) -> None:
+    def _place(self, source: int, pass_index: int, raw: RawMessage) -> _Segment:
+        """The segment ``raw`` plays in: a new one at a new bag or pass, or where the log time jumps.
+
+        A bag follows the previous one without a pause (as ``ros2 bag play``
+        plays several bags); a loop pass starts no earlier than
+        ``loop_min_period`` after the previous pass started; a jump forward
+        longer than ``max_gap`` (also from the start of the bag or offset to its
+        first played message) plays as ``max_gap``; a step back in log time
+        (possible only in a damaged bag's storage order) continues without a pause.
+        """
+        seg = self._segment
+        log = raw.log_time_ns
+        src = self._sources[source]
+        cap = self._max_gap_ns
+        where = f"bag {str(src.path)!r}"
+        first_pass = pass_index == 0
+        if seg is None or (seg.pass_index, seg.source) != (pass_index, source):
+            base = self._last_play if seg is not None else 0
+            if seg is not None and pass_index != seg.pass_index:
+                base = max(base, self._pass_start + self._loop_min_ns)
+            if seg is None or pass_index != seg.pass_index:
+                self._pass_start = base
+            new = _Segment(pass_index, source, base, src.first_ns)
+            self._prev_segment = seg
+            wait = log - src.first_ns
+            if cap > 0 and wait > cap:
+                self._jumps += 1
+                if first_pass:
+                    self._warn_jump(
+                        f"{where}: its first message to play ({raw.topic}) is {wait * 1e-9:.3f} s after "
+                        f"where the replay starts; waiting max_gap {cap * 1e-9:g} s instead"
+                    )
+                self._prev_segment = new
+                new = _Segment(pass_index, source, base + cap, log)
+        else:
+            step = log - self._last_log
+            if step < 0:
+                text = "goes back"
+                new = _Segment(pass_index, source, self._last_play, log)
+            elif cap > 0 and step > cap:
+                text = "jumps forward"
+                new = _Segment(pass_index, source, self._last_play + cap, log)
+            else:
+                return seg
+            self._jumps += 1
+            if first_pass:
+                then = f"playing the gap as max_gap {cap * 1e-9:g} s" if step > 0 else "playing on without a pause"
+                self._warn_jump(
+                    f"{where}: log time {text} {abs(step) * 1e-9:.3f} s at {log * 1e-9:.9f} s ({raw.topic}); {then}"
+                )
+            self._prev_segment = seg
+        self._segment = new
+        return new
+
+    def _warn_jump(self, text: str) -> None:
+        """Warn a log-time jump; after JUMP_WARNINGS of them, one line says the rest are only counted."""
+        self._jump_warnings += 1
+        if self._jump_warnings <= JUMP_WARNINGS:
+            self.get_logger().warning(text)
+        elif self._jump_warnings == JUMP_WARNINGS + 1:
+            self.get_logger().warning(
+                "more log-time jumps: not logged one by one, counted in ~/status 'time_jumps' "
+                "(max_gap:=0.0 plays every gap in full)"
+            )
+
+    def _emit(self, item: _Pending) -> bool:
+        """Publish ``item``; False if it was skipped (it cannot be deserialised to rewrite its stamp)."""
         raw = item.raw
         out = self._outputs[raw.topic]
         pub = self._publishers_by_topic[raw.topic]
+        self._pending = None
         if self._rewrite and out.has_header:
-            msg = deserialize_message(raw.rawdata, out.msg_class)
+            try:
+                msg = deserialize_message(raw.rawdata, out.msg_class)
+            except (RuntimeError, ValueError, TypeError) as exc:  # rclpy raises RMWError on bad CDR
+                self._undecodable[raw.topic] += 1
+                if self._undecodable[raw.topic] == 1:
+                    where = self._sources[item.source].path
+                    self.get_logger().error(
+                        f"bag {str(where)!r}, topic {raw.topic!r}: the {out.msgtype} message at log time "
+                        f"{raw.log_time_ns} ns cannot be deserialised ({_one_line(exc)}); skipping it "
+                        "(and any more such messages of this topic, counted in ~/status 'undecodable')"
+                    )
+                return False
             msg.header.stamp = self.get_clock().now().to_msg()
             pub.publish(msg)
         else:
@@ -817,8 +979,7 @@ class SimNode(Node):
             pub.publish(data if type(data) is bytes else bytes(data))
         self._counts[raw.topic] += 1
         self._published += 1
-        self._last_play = item.play_ns
-        self._pending = None
+        return True
 
     def _guarded(self, action: Callable[[], None]) -> None:
         """Run a replay step; bag warnings become log lines, a read error ends the replay (exit code 1)."""
@@ -866,12 +1027,17 @@ class SimNode(Node):
     def _bag_time_ns(self) -> int:
         """The replayed bag's time now [ns] (held at the next message; within the bag's span)."""
         item = self._peek()
-        if self._segment is None:
+        seg = self._segment
+        if seg is None:
             return self._sources[0].first_ns
-        src = self._sources[self._segment[1]]
-        t = src.first_ns + self._playhead.play_time(self._now_ns()) - self._seg_base
-        upper = item.raw.log_time_ns if item is not None and (item.pass_index, item.source) == self._segment else None
-        return max(src.first_ns, min(t, upper if upper is not None else src.end_ns))
+        play = self._playhead.play_time(self._now_ns())
+        prev = self._prev_segment
+        if play < seg.base_play and prev is not None:  # in a shortened gap or a pass's minimum period
+            t = prev.first_log + play - prev.base_play
+            return max(prev.first_log, min(t, self._sources[prev.source].end_ns))
+        t = seg.first_log + play - seg.base_play
+        upper = item.raw.log_time_ns if item is not None and item.segment is seg else self._sources[seg.source].end_ns
+        return max(seg.first_log, min(t, upper))
 
     def _publish_clock(self) -> None:
         def step() -> None:
@@ -894,6 +1060,9 @@ class SimNode(Node):
             "counts": dict(self._counts),
             "total": sum(s.message_count for s in self._sources),
             "loop": self._loop,
+            "missing_topics": list(bag.missing),  # driver topics the current bag has no messages of
+            "time_jumps": self._jumps,  # log-time gaps shortened to max_gap, steps back
+            "undecodable": {t: n for t, n in self._undecodable.items() if n},  # messages skipped
         }
 
     def _refusal(self) -> str | None:
@@ -944,9 +1113,10 @@ class SimNode(Node):
                     result.append("no more messages")
                     self._bag_done()
                     return
-                self._emit(item)
+                sent = self._emit(item)
                 self._playhead.jump(item.play_ns, self._now_ns())
-                result.append(f"published {item.raw.topic} at log time {item.raw.log_time_ns} ns")
+                what = "published" if sent else "skipped (cannot be deserialised)"
+                result.append(f"{what} {item.raw.topic} at log time {item.raw.log_time_ns} ns")
 
             self._guarded(step)
             response.success = bool(result) and result[0].startswith("published")
