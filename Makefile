@@ -10,7 +10,7 @@ export MPLBACKEND := Agg
 
 STAMP := $(VENV)/.installed
 
-.PHONY: setup demo test lint typecheck pytest colcon bench bags clean
+.PHONY: setup demo test lint typecheck pytest colcon bench soak bags clean
 
 setup: $(STAMP)
 
@@ -46,6 +46,11 @@ bags: setup
 bench: setup
 	@ls bench/*.py >/dev/null 2>&1 || { echo "no benchmarks yet"; exit 0; }
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+# The soak (reliability): the twin at 2x the nominal rate with faults mixed in (10 min; not CI).
+SOAK_MINUTES ?= 10
+soak: setup
+	$(BIN)/python bench/soak_twin_node.py --minutes $(SOAK_MINUTES)
 
 clean:
 	rm -rf $(VENV) build install log .mypy_cache .ruff_cache .pytest_cache
