@@ -83,6 +83,10 @@ def test_nan_and_inf_samples_are_dropped_counted_warned_and_never_published(run_
                     field[k % 6] = value
                     bad_j += 1
             assert bad_w > 50 and bad_j > 50
+            # A few wrenches in a frame the twin does not know: read as the driver's (tool0_controller).
+            odd = [m for _, pub, m in msgs if pub is rig.driver.pub_w][:5]
+            for m in odd:
+                m.header.frame_id = "ft_sensor_link"
             rig.play(msgs, results=1)
             rig.spin(0.5)  # past a diagnostics period
             c = twin.counters
@@ -101,6 +105,7 @@ def test_nan_and_inf_samples_are_dropped_counted_warned_and_never_published(run_
             assert 1 <= len(wrench_warnings) <= 3 and 1 <= len(joint_warnings) <= 3
             assert any(f in wrench_warnings[0] for f in ("force.", "torque."))
             assert any(j in joint_warnings[0] for j in JOINT_NAMES)
+            assert rig.warnings("wrench in frame 'ft_sensor_link': read as tool0_controller")
         finally:
             rig.close()
             twin.destroy_node()

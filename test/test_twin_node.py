@@ -146,6 +146,11 @@ def test_restart_resumes_the_recommendation_from_the_store(tmp_path: Path) -> No
         ("robot_model", "floppy"),
         ("feed_min", 9e-4),  # >= feed_max
         ("tool_com", [0.0, 0.1]),
+        ("tcp_offset", [0.0]),
+        ("feed_max", 1e-4),  # <= feed_min
+        ("sensor_force_range", 0.0),
+        ("contact_force", -1.0),
+        ("store_retry_period", 0.0),
     ],
 )
 def test_invalid_parameters_are_refused_and_the_old_value_stays(tmp_path: Path, name: str, value: object) -> None:
@@ -210,5 +215,25 @@ def test_parameters_are_declared_with_descriptors(tmp_path: Path) -> None:
                 assert d.description, name
             assert twin.describe_parameter("store_path").read_only
             assert twin.describe_parameter("spindle_rpm").floating_point_range[0].from_value > 0
+        finally:
+            twin.destroy_node()
+
+
+def test_the_params_file_lists_every_parameter_with_its_default(tmp_path: Path) -> None:
+    """config/twin_node.yaml documents the node: the same names, the same defaults."""
+    import yaml
+
+    cfg = yaml.safe_load((Path(__file__).resolve().parents[1] / "config" / "twin_node.yaml").read_text())
+    documented = cfg["twin_node"]["ros__parameters"]
+    with ros_context() as ctx:
+        twin = _twin(ctx, tmp_path)
+        try:
+            declared = {n for n in twin._parameters if n not in ("use_sim_time", "start_type_description_service")}
+            assert set(documented) == declared
+            for name, value in documented.items():
+                if name == "store_path":
+                    continue
+                got = twin.get_parameter(name).value
+                assert list(got) == value if isinstance(value, list) else got == value, name
         finally:
             twin.destroy_node()

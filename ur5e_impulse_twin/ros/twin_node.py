@@ -164,7 +164,9 @@ class TwinNode(Node):
             "rejected_runs": 0,
             "windows": 0,
             "limit_events": 0,
+            "internal_errors": 0,  # unexpected errors caught in a callback (a bug: please report)
         }
+        self._internal_error = ""
         self._last_input: dict[str, float] = {}
         self._last_estimate: FinishedRun | None = None
         self._last_warning = ""
@@ -200,9 +202,7 @@ class TwinNode(Node):
         self.create_subscription(WrenchStamped, self.get_parameter("wrench_topic").value, self._on_wrench, SENSOR_IN)
         self.create_service(Trigger, "~/tare", self._on_tare)
         self.create_service(Trigger, "~/reset", self._on_reset)
-        self.create_timer(
-            float(self.get_parameter("diagnostics_period").value), lambda: self._publish_diagnostics(tick=True)
-        )
+        self.create_timer(float(self.get_parameter("diagnostics_period").value), self._on_diagnostics_timer)
         self._update_recommendation()
         self.get_logger().info(
             f"twin ready: {self._facts.task} {self._config['material']} at {self._facts.rpm:g} rpm, robot "
@@ -453,6 +453,8 @@ class TwinNode(Node):
     def _warn(self, kind: str, text: str) -> None:
         """A warning of one kind at most every WARN_PERIOD s (the counters keep the full tally)."""
         now = time.monotonic()
+        if len(self._warned) > 256:  # kinds keyed by input values (frame ids) stay bounded
+            self._warned.clear()
         if now - self._warned.get(kind, -math.inf) >= WARN_PERIOD:
             self._warned[kind] = now
             self._last_warning = text
@@ -466,7 +468,25 @@ class TwinNode(Node):
         self._warn("unstamped", "input with header stamp 0: stamped with the node's clock on arrival")
         return float(self.get_clock().now().nanoseconds) * 1e-9
 
+    def _guard(self, where: str, exc: Exception) -> None:
+        """Last line of defence: an unexpected error in a callback is logged and counted, never fatal."""
+        self.counters["internal_errors"] += 1
+        self._internal_error = f"{where}: {type(exc).__name__}: {exc}"
+        self._warn(f"internal:{where}", f"internal error in {self._internal_error} (the twin goes on)")
+
     def _on_joints(self, msg: JointState) -> None:
+        try:
+            self._joints(msg)
+        except Exception as exc:  # a bug must not take the cell's twin down
+            self._guard("joint_states callback", exc)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        try:
+            self._wrench(msg)
+        except Exception as exc:  # a bug must not take the cell's twin down
+            self._guard("wrench callback", exc)
+
+    def _joints(self, msg: JointState) -> None:
         self.counters["joint_states_received"] += 1
         self._last_input["joints"] = self.get_clock().now().nanoseconds * 1e-9
         got = self._mapper.convert(msg)
@@ -493,7 +513,7 @@ class TwinNode(Node):
             return
         self.online.add_joints(self._stamp(msg), q, dq)
 
-    def _on_wrench(self, msg: WrenchStamped) -> None:
+    def _wrench(self, msg: WrenchStamped) -> None:
         self.counters["wrench_received"] += 1
         self._last_input["wrench"] = self.get_clock().now().nanoseconds * 1e-9
         w = wrench_to_array(msg)
@@ -506,7 +526,10 @@ class TwinNode(Node):
                 f"wrench with non-finite {', '.join(bad)}: dropped ({self.counters['nan_wrench']} so far)",
             )
             return
-        frame = msg.header.frame_id if msg.header.frame_id in ("tool0", "tool0_controller") else "tool0_controller"
+        frame = msg.header.frame_id
+        if frame not in ("tool0", "tool0_controller"):
+            self._warn(f"frame:{frame}"[:80], f"wrench in frame {frame!r}: read as tool0_controller (the TCP)")
+            frame = "tool0_controller"
         for event in self.online.add_wrench(self._stamp(msg), w, frame):
             if isinstance(event, WindowImpulse):
                 self._publish_window(event)
@@ -798,6 +821,8 @@ class TwinNode(Node):
             level, msg = WARN, f"{msg}; last run not estimated: {last.error}"
         if on.bias is None and not stale:
             level, msg = WARN, f"{msg}; learning the sensor bias (no contact detection yet)"
+        if self._internal_error:
+            level, msg = ERROR, f"{msg}; internal error ({self.counters['internal_errors']}): {self._internal_error}"
         estimator = self._status("estimator", level, msg, **est_values)
         limits = self._limits_status()
         pose_level, pose_msg, w = OK, "no pose yet", math.nan
@@ -867,6 +892,12 @@ class TwinNode(Node):
                 level, msg = WARN, f"feed capped at {self._limit_cap * 1000:.4g} mm/s after: {self._limit_reason}"
         values["limit_events"] = self.counters["limit_events"]
         return self._status("limits", level, msg, **values)
+
+    def _on_diagnostics_timer(self) -> None:
+        try:
+            self._publish_diagnostics(tick=True)
+        except Exception as exc:  # a bug must not take the cell's twin down
+            self._guard("diagnostics", exc)
 
     def _publish_diagnostics(self, tick: bool = False) -> None:
         arr = DiagnosticArray()
