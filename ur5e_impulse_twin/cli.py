@@ -311,6 +311,15 @@ def _jsonable(obj: Any) -> Any:
     return obj
 
 
+def _line(text: str) -> str:
+    """``text`` as one line: line breaks and other control characters escaped as in Python.
+
+    Messages name paths and topics from the input, and a file name may hold a
+    newline; an error stays one line on stderr.
+    """
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
+
+
 def _emit(result: dict[str, Any], as_json: bool, render: Callable[[dict[str, Any]], str]) -> None:
     if as_json:
         sys.stdout.write(json.dumps(_jsonable(result), allow_nan=False) + "\n")
@@ -931,9 +940,9 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     result = analysis.to_dict()
     for r in analysis.runs:
         if r.error:
-            print(f"{PROG} analyze: {r.error}", file=sys.stderr)
+            print(_line(f"{PROG} analyze: {r.error}"), file=sys.stderr)
         for problem in r.problems:
-            print(f"{PROG} analyze: warning: {r.name}: {problem}", file=sys.stderr)
+            print(_line(f"{PROG} analyze: warning: {r.name}: {problem}"), file=sys.stderr)
     estimated = any(r.estimate is not None for r in analysis.runs)
     if args.report and estimated:
         from .bag.report import write_report
@@ -1029,7 +1038,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser.parse_args(argv)
     except UsageError as exc:
-        print(str(exc), file=sys.stderr)
+        print(_line(str(exc)), file=sys.stderr)
         return EXIT_USAGE
     if args.command is None:
         print(f"{PROG}: a command is required: {', '.join(COMMANDS)} (see {PROG} --help)", file=sys.stderr)
@@ -1037,9 +1046,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return COMMANDS[args.command](args)
     except UsageError as exc:
-        print(str(exc), file=sys.stderr)
+        print(_line(str(exc)), file=sys.stderr)
     except TwinError as exc:
-        print(f"{PROG} {args.command}: error: {exc}", file=sys.stderr)
+        print(_line(f"{PROG} {args.command}: error: {exc}"), file=sys.stderr)
     except BrokenPipeError:
         return 0
     except KeyboardInterrupt:

@@ -30,7 +30,7 @@ from ..core.impulse import generalized_impulse, robot_term
 from ..core.optimize import FeedOptimization, FeedTrial, LinearTrend, TimeModel, fit_linear, optimize_feed
 from ..core.robot import UR5eModel
 from ..core.tool import load_tool_setup
-from .load import load_run
+from .load import facts_problem, load_run
 
 Array = NDArray[np.float64]
 BETAS: tuple[float, ...] = (0.5, 1.0, 2.0)
@@ -155,6 +155,9 @@ def analyze_run(path: str | os.PathLike[str], overrides: Mapping[str, Any] | Non
     }
     try:
         run_facts = RunFacts.from_dict(facts, where=f"bag '{path}'")
+        problem = facts_problem(facts)  # the bag's facts are checked on loading, these include the overrides
+        if problem:
+            raise EstimationError(problem)
         est = estimate_run(loaded.signals, run_facts)
     except (EstimationError, ModelError) as exc:
         text = str(exc)

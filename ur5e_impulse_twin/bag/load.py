@@ -1,22 +1,28 @@
 """A machining bag as arrays: joint states mapped by name, the wrench, the run facts.
 
 Joint states are mapped by joint name (the driver's order varies; extra joints are
-ignored); a message lacking a UR5e joint, or with ``name``/``position``/``velocity``
-lengths that disagree, is skipped and counted. The wrench frame (``tool0_controller``
-or ``tool0``) comes from the messages' ``header.frame_id``.
+ignored); a message lacking a UR5e joint, with ``name``/``position``/``velocity``
+lengths that disagree, or with values that are not finite (or beyond any joint's
+reach), is skipped and counted. Wrench samples that are not finite or beyond any
+FT sensor's range are skipped and reported. The wrench frame (``tool0_controller``
+or ``tool0``) comes from the messages' ``header.frame_id``. A bag whose embedded
+definition of either type lacks a field the loader reads, or the run facts in its
+custom_data of the wrong kind, is a BagError.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ..core.estimator import Signals
+from ..core.estimator import EstimationError, Signals
 from ..core.robot import JOINT_NAMES
 from .errors import BagError, BagWarning
 from .reader import BagInfo, read_messages
@@ -24,6 +30,12 @@ from .writer import JOINT_STATES_TOPIC, RUN_KEY, WRENCH_TOPIC
 
 JOINT_STATE_TYPE = "sensor_msgs/msg/JointState"
 WRENCH_TYPE = "geometry_msgs/msg/WrenchStamped"
+MAX_JOINT_POSITION = 100.0
+"""rad: a UR5e joint turns +-2 pi; a value beyond this (or not finite) is damage, the joint state is skipped."""
+MAX_JOINT_VELOCITY = 100.0
+"""rad/s: UR5e joints reach pi rad/s; beyond this (or not finite) the joint state is skipped."""
+MAX_WRENCH = 1e6
+"""N, N m: a machining FT sensor reads hundreds; a sample beyond this (or not finite) is skipped and reported."""
 
 
 @dataclass(frozen=True)
@@ -38,18 +50,105 @@ class LoadedRun:
     problems: tuple[str, ...]
 
 
+_NUMBER_FACTS = (
+    "rpm",
+    "feed_rate",
+    "diameter",
+    "chip_radius",
+    "tip_length",
+    "thickness",
+    "cut_length",
+    "task_length",
+    "tool_mass",
+)
+_RANGE_FACTS = ("force_range", "torque_range")
+_TRIPLE_FACTS = ("tool_com", "tool_inertia", "tcp", "feed_direction")
+_TEXT_FACTS = ("task", "material", "robot")
+_TRUTH_KEYS = ("effective_mass", "effective_inertia", "force", "torque")
+
+
+def _finite(value: object) -> bool:
+    """A real number (not a bool) that is finite as a float (JSON integers can be of any size)."""
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
+def _shown(value: object) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def facts_problem(facts: Mapping[str, Any]) -> str:
+    """What is wrong with the run facts the package reads ('' if nothing).
+
+    Only the facts the analysis uses are checked, by kind: numbers finite (the
+    sensor ranges > 0 and present if given at all), ``teeth`` whole, the vectors
+    three finite numbers, texts strings, ``ground_truth`` a mapping of finite M*,
+    I*, force and torque (and with it the run's feed). Null means "not known"
+    except for the sensor ranges.
+    """
+    for key in _NUMBER_FACTS:
+        value = facts.get(key)
+        if value is not None and not _finite(value):
+            return f"fact {key!r} must be a finite number (got {_shown(value)})"
+    for key in _RANGE_FACTS:
+        if key in facts:
+            value = facts[key]
+            if not (_finite(value) or value == math.inf) or value <= 0.0:
+                return f"fact {key!r} must be a number > 0 (got {_shown(value)})"
+    teeth = facts.get("teeth")
+    if teeth is not None and not (_finite(teeth) and float(teeth).is_integer()):
+        return f"fact 'teeth' must be a whole number (got {_shown(teeth)})"
+    for key in _TRIPLE_FACTS:
+        value = facts.get(key)
+        if value is not None and not (
+            isinstance(value, (list, tuple)) and len(value) == 3 and all(_finite(x) for x in value)
+        ):
+            return f"fact {key!r} must be three finite numbers (got {_shown(value)})"
+    for key in _TEXT_FACTS:
+        value = facts.get(key)
+        if value is not None and not isinstance(value, str):
+            return f"fact {key!r} must be a text (got {_shown(value)})"
+    gravity = facts.get("sensor_gravity")
+    if gravity is not None and not isinstance(gravity, bool):
+        return f"fact 'sensor_gravity' must be true or false (got {_shown(gravity)})"
+    truth = facts.get("ground_truth")
+    if truth is not None:
+        if not isinstance(truth, Mapping):
+            return f"fact 'ground_truth' must be a mapping (got {_shown(truth)})"
+        for key in _TRUTH_KEYS:
+            if not _finite(truth.get(key)):
+                return f"fact 'ground_truth' must give a finite {key!r} (got {_shown(truth.get(key))})"
+        if facts.get("feed_rate") is None:
+            return "fact 'ground_truth' needs the run's 'feed_rate'"
+    return ""
+
+
 def run_facts(info: BagInfo) -> dict[str, Any]:
-    """The run facts stored in a bag's custom_data ({} when it has none)."""
+    """The run facts stored in a bag's custom_data ({} when it has none); BagError if they are malformed."""
     raw = info.custom_data.get(RUN_KEY)
     if raw is None:
         return {}
     try:
         facts = json.loads(raw)
-    except json.JSONDecodeError as exc:
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, integers beyond int_max_str_digits, deep nesting
         raise BagError(f"bag '{info.path}': custom_data {RUN_KEY} is not JSON: {exc}") from None
     if not isinstance(facts, dict):
         raise BagError(f"bag '{info.path}': custom_data {RUN_KEY} must be a JSON object")
+    problem = facts_problem(facts)
+    if problem:
+        raise BagError(f"bag '{info.path}': custom_data {RUN_KEY}: {problem}")
     return facts
+
+
+def _within(values: np.ndarray, limit: float) -> np.ndarray:
+    """Rows of ``values`` whose entries are all finite and at most ``limit`` in magnitude."""
+    with np.errstate(invalid="ignore"):
+        return np.asarray((np.abs(values) <= limit).all(axis=1))
 
 
 def _permutation(names: list[str]) -> np.ndarray | None:
@@ -58,6 +157,65 @@ def _permutation(names: list[str]) -> np.ndarray | None:
     if any(n not in where for n in JOINT_NAMES):
         return None
     return np.array([where[n] for n in JOINT_NAMES])
+
+
+_STAMP_FIELDS = (("header.stamp.sec", "int"), ("header.stamp.nanosec", "int"))
+_JOINT_FIELDS = (*_STAMP_FIELDS, ("name", "texts"), ("position", "numbers"), ("velocity", "numbers"))
+_WRENCH_FIELDS = (
+    *_STAMP_FIELDS,
+    ("header.frame_id", "text"),
+    *((f"wrench.{part}.{axis}", "number") for part in ("force", "torque") for axis in "xyz"),
+)
+_MISSING = object()
+_KIND_NAMES = {
+    "int": "whole number",
+    "text": "string",
+    "number": "number",
+    "texts": "list of strings",
+    "numbers": "numeric array",
+}
+
+
+def _of_kind(value: object, kind: str) -> bool:
+    """True if ``value`` is of ``kind`` (a key of _KIND_NAMES) as rosbags decodes it."""
+    if kind == "int":
+        return isinstance(value, int) and not isinstance(value, bool)
+    if kind == "number":
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind == "text":
+        return isinstance(value, str)
+    if kind == "texts":
+        return isinstance(value, list) and all(isinstance(x, str) for x in value)
+    return (  # "numbers": a numeric array
+        isinstance(value, np.ndarray)
+        and value.ndim == 1
+        and (np.issubdtype(value.dtype, np.floating) or np.issubdtype(value.dtype, np.integer))
+    )
+
+
+def _check_fields(path: str, topic: str, msgtype: str, message: Any, fields: tuple[tuple[str, str], ...]) -> None:
+    """BagError unless ``message`` has every field a standard ``msgtype`` has, of its kind.
+
+    A bag embeds its own definition of each type; a damaged or foreign one decodes
+    into messages without these fields (or with other kinds), which the loader
+    must not meet half-way through a run.
+    """
+    for name, kind in fields:
+        value: Any = message
+        for part in name.split("."):
+            value = getattr(value, part, _MISSING)
+            if value is _MISSING:
+                break
+        if value is _MISSING:
+            got = "it has no such field"
+        elif not _of_kind(value, kind):
+            got = f"it is a {type(value).__name__}"
+        else:
+            continue
+        raise BagError(
+            f"bag '{path}', topic '{topic}': the bag's definition of {msgtype} is not the standard one: "
+            f"field {name!r} must be a {_KIND_NAMES[kind]}, {got}"
+        )
 
 
 def load_run(
@@ -86,9 +244,14 @@ def load_run(
         skipped = 0
         last_names: list[str] | None = None
         perm: np.ndarray | None = None
+        unchecked = {joint_topic: _JOINT_FIELDS, wrench_topic: _WRENCH_FIELDS}
         with stream:
             for m in stream:
                 msg = m.message
+                if unchecked:  # one message per topic: every message of a type shares its decoder
+                    fields = unchecked.pop(m.topic, None)
+                    if fields is not None:
+                        _check_fields(str(info.path), m.topic, m.msgtype, msg, fields)
                 stamp = msg.header.stamp
                 if m.topic == wrench_topic:
                     f, t = msg.wrench.force, msg.wrench.torque
@@ -107,25 +270,45 @@ def load_run(
                 jt.append(stamp.sec + stamp.nanosec * 1e-9)
                 pos.append(p[perm])
                 vel.append(v[perm] if len(v) else np.zeros(6))
-    problems = tuple(str(w.message) for w in caught if issubclass(w.category, BagWarning))
-    if not jt:
+    problems = [str(w.message) for w in caught if issubclass(w.category, BagWarning)]
+    joint_time = np.asarray(jt, dtype=float)
+    position = np.asarray(pos, dtype=float).reshape(-1, 6)
+    velocity = np.asarray(vel, dtype=float).reshape(-1, 6)
+    usable = _within(position, MAX_JOINT_POSITION) & _within(velocity, MAX_JOINT_VELOCITY)
+    skipped += int(usable.size - usable.sum())
+    if not usable.all():
+        joint_time, position, velocity = joint_time[usable], position[usable], velocity[usable]
+    if not joint_time.size:
         raise BagError(
             f"bag '{info.path}', topic '{joint_topic}': no usable joint states "
-            f"({skipped} skipped: missing UR5e joints or inconsistent lengths)"
+            f"({skipped} skipped: missing UR5e joints, inconsistent lengths or values that are not finite)"
         )
     if not wt:
         raise BagError(f"bag '{info.path}', topic '{wrench_topic}': no wrench messages")
+    wrench_time = np.asarray(wt, dtype=float)
+    wrench = np.asarray(wr, dtype=float).reshape(-1, 6)
+    measured = _within(wrench, MAX_WRENCH)
+    if not measured.all():
+        bad = int(measured.size - measured.sum())
+        problems.append(
+            f"bag '{info.path}', topic '{wrench_topic}': {bad} of {measured.size} wrench samples skipped "
+            f"(values not finite or beyond {MAX_WRENCH:g} N / N m)"
+        )
+        wrench_time, wrench = wrench_time[measured], wrench[measured]
     frame = max(frames, key=lambda k: frames[k])
     if frame not in ("tool0_controller", "tool0"):
         raise BagError(
             f"bag '{info.path}', topic '{wrench_topic}': frame '{frame}' is neither tool0_controller nor tool0"
         )
-    signals = Signals(
-        joint_time=np.asarray(jt),
-        position=np.asarray(pos),
-        velocity=np.asarray(vel),
-        wrench_time=np.asarray(wt),
-        wrench=np.asarray(wr),
-        frame=frame,
-    )
-    return LoadedRun(str(info.path), info, signals, run_facts(info), skipped, problems)
+    try:
+        signals = Signals(
+            joint_time=joint_time,
+            position=position,
+            velocity=velocity,
+            wrench_time=wrench_time,
+            wrench=wrench,
+            frame=frame,
+        )
+    except EstimationError as exc:  # too few samples: a fact of the bag, named as such
+        raise BagError(f"bag '{info.path}': {exc}") from None
+    return LoadedRun(str(info.path), info, signals, run_facts(info), skipped, tuple(problems))

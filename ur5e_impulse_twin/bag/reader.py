@@ -12,7 +12,8 @@ differs from its MCAP channel's.
 What real bags do (DESIGN §5) and what happens here:
 
 - metadata versions 1-9 (v9 stores the offered QoS as a list of mappings, older
-  versions as a YAML string): parsed with ``yaml.safe_load``;
+  versions as a YAML string): parsed as plain data (``core.config.safe_yaml``:
+  yaml's SafeLoader, aliases refused);
 - split bags: every file is read, messages are merged in log-time order;
 - zstd chunk compression (MCAP) and rosbag2's file/message compression: read;
 - a truncated or damaged .mcap that rosbags cannot open: its records up to the
@@ -56,6 +57,7 @@ from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
+from ..core.config import safe_yaml
 from .errors import BagWarning, bag_error, bag_location
 
 if sys.version_info >= (3, 14):
@@ -315,7 +317,7 @@ def _qos_profiles(raw: object) -> tuple[tuple[dict[str, Any], ...], str]:
         return (), ""
     if isinstance(raw, str):
         try:
-            raw = yaml.safe_load(raw)
+            raw = safe_yaml(raw)
         except (yaml.YAMLError, ValueError, RecursionError) as exc:
             return (), f"its offered_qos_profiles are not YAML ({_one_line(exc)})"
         if raw is None:
@@ -376,6 +378,10 @@ def _parse_metadata(bag: Path, info: Mapping[str, Any]) -> _Metadata:
     paths = _field(bag, info, "relative_file_paths", list)
     if not paths or not all(isinstance(x, str) and x for x in paths):
         raise bag_error(bag, "metadata.yaml: relative_file_paths must be a non-empty list of file names")
+    names = [PurePath(x).name for x in paths]  # the files are read from the bag directory by name
+    twice = sorted({x for x in names if names.count(x) > 1})
+    if twice:
+        raise bag_error(bag, f"metadata.yaml: relative_file_paths lists {_names(twice)} more than once")
     topics = tuple(
         _parse_topic(bag, i, x) for i, x in enumerate(_field(bag, info, "topics_with_message_count", list, default=[]))
     )
@@ -398,13 +404,13 @@ def _parse_metadata(bag: Path, info: Mapping[str, Any]) -> _Metadata:
 
 
 def _read_metadata(bag: Path) -> _Metadata:
-    """Parse ``bag/metadata.yaml`` (yaml.safe_load); BagError if it is not rosbag2 metadata."""
+    """Parse ``bag/metadata.yaml`` (``safe_yaml``); BagError if it is not rosbag2 metadata."""
     try:
         text = (bag / "metadata.yaml").read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise bag_error(bag, f"metadata.yaml cannot be read ({_one_line(exc)})") from exc
     try:
-        doc = yaml.safe_load(text)
+        doc = safe_yaml(text)
     except (yaml.YAMLError, ValueError, RecursionError) as exc:  # bad dates raise ValueError, deep nesting recurses
         raise bag_error(bag, f"metadata.yaml is not valid YAML ({_one_line(exc)})") from exc
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
@@ -496,6 +502,7 @@ class _Storage:
         self.chunk_compression: set[str] = set()
         self.damage = damage
         self.failure = ""
+        self.read_before_failure = 0
 
     @property
     def message_count(self) -> int:
@@ -824,11 +831,14 @@ class _OpenBag:
     def _guarded(self, storage: _Storage, ids: frozenset[int]) -> Iterator[tuple[int, int, bytes]]:
         """The storage's messages, decompressed if need be; a damage met on the way ends the file's stream."""
         decompress = self.meta.compression_mode == "message"
+        count = 0
         try:
             for cid, timestamp, data in storage.messages(ids):
                 yield cid, timestamp, zstd.decompress(data) if decompress else data
+                count += 1
         except Exception as exc:  # damaged data surfaces as ReaderError, ZstdError, struct.error...
             storage.failure = _one_line(exc)
+            storage.read_before_failure = count
 
     def _storage_stream(self, storage: _Storage, names: set[str]) -> Iterator[RawMessage]:
         chosen = {cid: ch for cid, ch in storage.channels.items() if ch.topic in names}
@@ -860,7 +870,7 @@ class _OpenBag:
                 readable = f"{storage.message_count} messages readable{of}"
                 problems.append(_Problem(None, f"file {storage.name}: {storage.damage}; {readable}"))
             if storage.failure:
-                read = f"{storage.message_count} messages read{of}"
+                read = f"{storage.read_before_failure} messages read{of}"
                 problems.append(
                     _Problem(None, f"file {storage.name}: reading stopped early ({storage.failure}); {read}")
                 )
@@ -997,11 +1007,23 @@ def _check_before_reading(bag: _OpenBag, names: Sequence[str], *, explicit: bool
     _report(bag.path, problems, strict=strict)
 
 
-def _finish(bag: _OpenBag, items: Iterator[T], *, strict: bool) -> Generator[T, None, None]:
-    """Yield ``items``, then report files whose reading stopped early; close the bag in any case."""
+def _finish(bag: _OpenBag, names: Sequence[str], items: Iterator[T], *, strict: bool) -> Generator[T, None, None]:
+    """Yield ``items``, then report files whose reading stopped early; close the bag in any case.
+
+    A read that stopped early before yielding anything of the messages the
+    index promised for ``names`` raises BagError (it is not an empty read).
+    """
     try:
-        yield from items
-        _report(bag.path, [x for x in bag.file_problems() if "reading stopped early" in x.text], strict=strict)
+        count = 0
+        for item in items:
+            count += 1
+            yield item
+        stopped = [x for x in bag.file_problems() if "reading stopped early" in x.text]
+        indexed = sum(bag.topics[x].count for x in names)
+        if stopped and indexed and not count:
+            texts = "; ".join(x.text for x in stopped)
+            raise bag_error(bag.path, f"none of the {indexed} indexed messages is readable: {texts}")
+        _report(bag.path, stopped, strict=strict)
     finally:
         bag.close()
 
@@ -1028,7 +1050,7 @@ def read_raw(
     except BaseException:
         bag.close()
         raise
-    return BagStream(bag, names, _finish(bag, bag.raw(names), strict=strict))
+    return BagStream(bag, names, _finish(bag, names, bag.raw(names), strict=strict))
 
 
 def _decode(bag: _OpenBag, names: Sequence[str], types: Mapping[str, _Resolution]) -> Iterator[BagMessage]:
@@ -1091,7 +1113,7 @@ def read_messages(
     except BaseException:
         bag.close()
         raise
-    return BagStream(bag, names, _finish(bag, _decode(bag, names, types), strict=strict), _info(bag, types))
+    return BagStream(bag, names, _finish(bag, names, _decode(bag, names, types), strict=strict), _info(bag, types))
 
 
 def _info(bag: _OpenBag, types: Mapping[str, _Resolution]) -> BagInfo:
