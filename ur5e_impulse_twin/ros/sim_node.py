@@ -30,6 +30,7 @@ bag, an invalid parameter) is one error line and exit code 2.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import itertools
 import json
 import math
@@ -208,6 +209,17 @@ def message_class(msgtype: str) -> Any:
     elif len(parts) == 3:
         pkg, kind, name = parts
     else:
+        return None
+    if kind != "msg" or not all(p.isidentifier() for p in (pkg, name)):
+        return None
+    # A type name comes from a bag: import only a ROS interface package (one with rosidl
+    # type support next to it), never whatever module the name happens to name.
+    try:
+        spec = importlib.util.find_spec(pkg)
+    except (ImportError, ValueError):
+        return None
+    locations = list(spec.submodule_search_locations or []) if spec is not None else []
+    if not any(Path(loc).glob(f"{pkg}_s__rosidl_typesupport_*") for loc in locations):
         return None
     try:
         module = importlib.import_module(f"{pkg}.{kind}")

@@ -174,7 +174,7 @@ class TwinNode(Node):
         self._prev_counts: dict[str, int] | None = None
         self._limit_cap: float | None = None  # m/s: the feed lowered after a limit was exceeded
         self._limit_reason = ""
-        self._limit_check: LimitCheck | None = None
+        self._limit_check: LimitCheck | None = None  # the latest check that failed
         self._limit_exceeded_at = -math.inf
         self._last_limit_diag = -math.inf
         self._joint_limit_cache: tuple[float, JointTorqueLimit | None] | None = None
@@ -588,11 +588,10 @@ class TwinNode(Node):
                 check.limiting_joint,
                 ("FT sensor saturated (the load is at least the sensor range)",),
             )
-        self._limit_check = check
         if check.ok:
             return
         now = time.monotonic()
-        self._limit_exceeded_at = now
+        self._limit_check, self._limit_exceeded_at = check, now
         feed = w.feed_rate if self._facts.robot == "free" and w.feed_rate > 0 else float(self._facts.feed_rate or 0)
         cap = self._limit_cap
         # From the feed actually cut and the load it gives, so repeated checks never compound.
@@ -873,7 +872,7 @@ class TwinNode(Node):
         now_check = check_limits(force, torque, force_lim, torque_lim, self._joint_limit())
         if now_check.joint_margin is not None:
             values.update(joint_torque_margin=now_check.joint_margin, limiting_joint=now_check.limiting_joint)
-        held = self._limit_check if self._limit_check is not None and not self._limit_check.ok else None
+        held = self._limit_check  # the latest check that failed
         recent = time.monotonic() - self._limit_exceeded_at <= LIMIT_HOLD
         if not now_check.ok:
             level, msg = ERROR, "limit exceeded: " + "; ".join(now_check.exceeded)
