@@ -220,6 +220,40 @@ def test_repeated_and_reordered_stamps_never_give_a_bad_window() -> None:
     assert b.effective_inertia == pytest.approx(a.effective_inertia, rel=0.01)
 
 
+def test_a_stall_into_the_entry_does_not_spoil_the_estimate() -> None:
+    """Core: both inputs silent for 1 s as the tip engages (found by the soak): the run is still estimated.
+
+    The batch estimator takes the sample rate from the median interval, so the gap does
+    not shift its tooth-period smoothing.
+    """
+    from ur5e_impulse_twin.core.estimator import RunFacts, Signals, estimate_run
+    from ur5e_impulse_twin.core.synth import SensorModel
+
+    run = drilling_run(8e-4, 5, sensor=SensorModel(rate=1000.0, joint_rate=1000.0))  # the soak's hole
+    perm = [run.joint_names.index(n) for n in JOINT_NAMES]
+    start = run.phases["entry"][0]
+    keep_w = (run.wrench_stamp < start - 0.5) | (run.wrench_stamp > start + 0.5)
+    keep_j = (run.joint_stamp < start - 0.5) | (run.joint_stamp > start + 0.5)
+    facts = RunFacts.from_dict(run.facts())
+    full = Signals(
+        run.joint_stamp, run.position[:, perm], run.velocity[:, perm], run.wrench_stamp, run.wrench, "tool0_controller"
+    )
+    gap = Signals(
+        run.joint_stamp[keep_j],
+        run.position[keep_j][:, perm],
+        run.velocity[keep_j][:, perm],
+        run.wrench_stamp[keep_w],
+        run.wrench[keep_w],
+        "tool0_controller",
+    )
+    a, b = estimate_run(full, facts), estimate_run(gap, facts)
+    # fewer contact-free samples for the tare: a little less exact, within the 5 % bound
+    assert b.effective_mass == pytest.approx(a.effective_mass, rel=0.03)
+    assert b.effective_inertia == pytest.approx(a.effective_inertia, rel=0.03)
+    assert b.effective_mass == pytest.approx(run.truth.effective_mass, rel=0.05)
+    assert b.effective_inertia == pytest.approx(run.truth.effective_inertia, rel=0.05)
+
+
 def test_time_jumps_discard_the_run_in_progress_and_the_twin_restarts(
     run_a: SynthRun, run_b: SynthRun, tmp_path: Path
 ) -> None:

@@ -292,7 +292,11 @@ def estimate_run(signals: Signals, facts: RunFacts, model: UR5eModel | None = No
     n_w_s = np.einsum("kji,j->ki", rot, n_w_w)
 
     # --- provisional tare from the start, phases, final tare out of contact
-    rate = (wt.size - 1) / max(wt[-1] - wt[0], 1e-9)
+    # The sample rate from the median interval: a dropout (a stalled sensor, dropped NaN
+    # samples) must not make the tooth-period smoothing below miss whole teeth.
+    steps = np.diff(wt)
+    steps = steps[steps > 0]
+    rate = 1.0 / float(np.median(steps)) if steps.size else (wt.size - 1) / max(wt[-1] - wt[0], 1e-9)
     head = max(10, int(0.2 * rate))
     bias = np.median(comp[:head], axis=0)
     f_v = -np.einsum("ki,ki->k", (comp - bias)[:, :3], n_v_s)

@@ -419,6 +419,14 @@ class TwinNode(Node):
         self._joint_limit_cache = (key, jl)
         return jl
 
+    def _limits(self) -> tuple[float, float]:
+        """F_max [N], T_max [N m] of eq 25: the configured limits, at most the sensor's range (DESIGN §2)."""
+        cfg = self._config
+        return (
+            min(float(cfg["force_limit"]), float(cfg["sensor_force_range"])),
+            min(float(cfg["torque_limit"]), float(cfg["sensor_torque_range"])),
+        )
+
     def _update_recommendation(self) -> None:
         cfg = self._config
         rc = RecommendConfig(
@@ -426,8 +434,8 @@ class TwinNode(Node):
             f_max=float(cfg["feed_max"]),
             beta=float(cfg["beta"]),
             task_length=float(self._facts.task_length or 0.01),
-            force_max=float(cfg["force_limit"]),
-            torque_max=float(cfg["torque_limit"]),
+            force_max=self._limits()[0],
+            torque_max=self._limits()[1],
             default_feed=float(cfg["feed_rate"]),
         )
         rec = recommend_feed(self._group_runs(), rc, self._joint_limit())
@@ -577,8 +585,7 @@ class TwinNode(Node):
             force, torque = max(force, w.predicted_linear / dt_c), max(torque, w.predicted_angular / dt_c)
         if not (math.isfinite(force) and math.isfinite(torque)):
             return
-        cfg = self._config
-        check = check_limits(force, torque, float(cfg["force_limit"]), float(cfg["torque_limit"]), self._joint_limit())
+        check = check_limits(force, torque, *self._limits(), self._joint_limit())
         if w.saturated and check.ok:
             check = LimitCheck(
                 check.force,
@@ -860,8 +867,7 @@ class TwinNode(Node):
     def _limits_status(self) -> DiagnosticStatus:
         """Force, torque and joint-torque margins now; ERROR while (and LIMIT_HOLD s after) one is exceeded."""
         on = self.online
-        cfg = self._config
-        force_lim, torque_lim = float(cfg["force_limit"]), float(cfg["torque_limit"])
+        force_lim, torque_lim = self._limits()
         force, torque = max(on.smoothed, 0.0), max(on.smoothed_torque, 0.0)
         values: dict[str, Any] = {
             "force": force,
