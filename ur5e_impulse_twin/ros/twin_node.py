@@ -13,7 +13,14 @@ Interface (DESIGN §3; names relative so a namespace or remap moves them):
   srv  ~/tare, ~/reset                                              std_srvs/Trigger
 
 Callbacks convert messages to numpy, call the core (``core.online``, ``core.store``,
-``core.recommend``) and convert back.
+``core.recommend``, ``core.limits``) and convert back.
+
+Under faults (README "Behaviour under faults") the node never stops: bad samples
+are dropped, counted and warned about (throttled); a run spoilt by a time jump or
+a dropout is discarded; saturated windows are withheld; a limit breach lowers the
+recommended feed at once; a store that cannot be used leaves the file untouched and
+the runs in memory until it can; an unexpected error in a callback is counted and
+reported on /diagnostics. Nothing non-finite is ever published.
 """
 
 from __future__ import annotations
