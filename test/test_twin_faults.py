@@ -426,6 +426,9 @@ def test_joint_torque_limit_scales_the_load() -> None:
     # at the lowered feed (load scaled with the feed) every limit holds
     s = new / 6e-4
     assert check_limits(300.0 * s, 1.0 * s, 400.0, 10.0, jl).ok
+    # a saturated sensor is a breach even within the numbers: the load is at least the range
+    sat = check_limits(100.0, 1.0, 300.0, 10.0, jl, saturated=True)
+    assert not sat.ok and "saturated" in sat.exceeded[0] and sat.load_scale == 1.0
     # gravity alone over a limit: no load is safe
     heavy = JointTorqueLimit(jl.gravity * 8.0, jl.force_column, jl.torque_column, jl.effort_max)
     assert check_limits(1.0, 0.0, 400.0, 10.0, heavy).load_scale == 0.0

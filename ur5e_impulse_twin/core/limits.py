@@ -42,8 +42,14 @@ def check_limits(
     force_max: float,
     torque_max: float,
     joint_limit: JointTorqueLimit | None = None,
+    *,
+    saturated: bool = False,
 ) -> LimitCheck:
-    """Check a cutting force [N] and torque [N m] (magnitudes opposing feed and spindle) against the limits."""
+    """Check a cutting force [N] and torque [N m] (magnitudes opposing feed and spindle) against the limits.
+
+    ``saturated``: the FT sensor read at its range, so the true load is at least what it
+    shows: a breach even when the numbers are within the limits (load scale at most 1).
+    """
     f, t = max(float(force), 0.0), max(float(torque), 0.0)
     if not (math.isfinite(f) and math.isfinite(t)):
         raise ValueError(f"cutting load must be finite (force {force!r} N, torque {torque!r} N m)")
@@ -62,6 +68,9 @@ def check_limits(
         scale = min(scale, joint_limit.load_scale(f, t))
         if margin < 0.0:
             exceeded.append(f"joint torque over the limit at {joint} by {-margin:.4g} N m")
+    if saturated and not exceeded:
+        scale = min(scale, 1.0)
+        exceeded.append("FT sensor saturated (the load is at least the sensor range)")
     return LimitCheck(f, t, float(scale), margin, joint, tuple(exceeded))
 
 

@@ -188,9 +188,13 @@ class OnlineEstimator:
         self.last_wrench_time = self.last_joint_time = None
         # Another recording, a clock step, a long outage: the sensor's bias may have moved
         # more than a contact force, so learn it again before looking for contact.
-        self.bias, self.smoothed, self.smoothed_torque, self.noise = None, 0.0, 0.0, 0.0
-        self._settle_until = None
+        self._relearn_bias()
+        self.noise = 0.0
         return "jump"
+
+    def _relearn_bias(self) -> None:
+        """Forget the bias and the smoothed load: the next SETTLE s of samples tare the sensor again."""
+        self.bias, self.smoothed, self.smoothed_torque, self._settle_until = None, 0.0, 0.0, None
 
     def add_joints(self, t: float, q: Array, dq: Array) -> None:
         """A joint state (chain order) at time ``t`` [s]; finite values only (the caller drops NaN/Inf)."""
@@ -330,7 +334,7 @@ class OnlineEstimator:
                 self._negative_since = t if self._negative_since is None else self._negative_since
                 if t - self._negative_since >= REBIAS_TIME:
                     self.rebiased += 1
-                    self.bias, self.smoothed, self.smoothed_torque, self._settle_until = None, 0.0, 0.0, None
+                    self._relearn_bias()
                     self._negative_since = None
             else:
                 self._negative_since = None

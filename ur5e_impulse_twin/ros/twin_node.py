@@ -331,7 +331,7 @@ class TwinNode(Node):
             self.store = CalibrationStore(os.path.expanduser(path), timeout=timeout)
         except StoreError as exc:
             self.store, self.store_error = None, f"{exc}; running without persistence (retrying)"
-            self._store_retry_at = time.monotonic() + float(self.get_parameter("store_retry_period").value)
+            self._schedule_store_retry()
             self.get_logger().error(self.store_error)
             return
         self._store_retry_at = math.inf
@@ -348,9 +348,12 @@ class TwinNode(Node):
             self.store.close()
             self.store = None
         self.store_error = f"{exc}; runs kept in memory until the store can be written (retrying)"
-        self._store_retry_at = time.monotonic() + float(self.get_parameter("store_retry_period").value)
+        self._schedule_store_retry()
         self._runs_cache = None
         self.get_logger().error(self.store_error)
+
+    def _schedule_store_retry(self) -> None:
+        self._store_retry_at = time.monotonic() + float(self.get_parameter("store_retry_period").value)
 
     def _flush_memory(self) -> None:
         """Write the runs kept in memory while the store could not take them, oldest first."""
@@ -436,13 +439,14 @@ class TwinNode(Node):
 
     def _update_recommendation(self) -> None:
         cfg = self._config
+        force_max, torque_max = self._limits()
         rc = RecommendConfig(
             f_min=float(cfg["feed_min"]),
             f_max=float(cfg["feed_max"]),
             beta=float(cfg["beta"]),
             task_length=float(self._facts.task_length or 0.01),
-            force_max=self._limits()[0],
-            torque_max=self._limits()[1],
+            force_max=force_max,
+            torque_max=torque_max,
             default_feed=float(cfg["feed_rate"]),
         )
         rec = recommend_feed(self._group_runs(), rc, self._joint_limit())
@@ -592,16 +596,7 @@ class TwinNode(Node):
             force, torque = max(force, w.predicted_linear / dt_c), max(torque, w.predicted_angular / dt_c)
         if not (math.isfinite(force) and math.isfinite(torque)):
             return
-        check = check_limits(force, torque, *self._limits(), self._joint_limit())
-        if w.saturated and check.ok:
-            check = LimitCheck(
-                check.force,
-                check.torque,
-                1.0,
-                check.joint_margin,
-                check.limiting_joint,
-                ("FT sensor saturated (the load is at least the sensor range)",),
-            )
+        check = check_limits(force, torque, *self._limits(), self._joint_limit(), saturated=w.saturated)
         if check.ok:
             return
         now = time.monotonic()
