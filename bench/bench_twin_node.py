@@ -37,20 +37,9 @@ from ur5e_impulse_twin.core.store import CalibrationStore, StoredRun
 from ur5e_impulse_twin.core.synth import SensorModel, default_spec, synthesize_run
 from ur5e_impulse_twin.ros.convert import make_joint_state, make_wrench
 
+from twin_process import proc_stats, wait_for_twin
+
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-
-
-def proc_stats(pid: int) -> tuple[float, float]:
-    """(user+system CPU seconds, RSS MB) of a process from /proc."""
-    with open(f"/proc/{pid}/stat") as fh:
-        fields = fh.read().rsplit(")", 1)[1].split()
-    cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    rss = 0.0
-    with open(f"/proc/{pid}/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                rss = int(line.split()[1]) / 1024.0
-    return cpu, rss
 
 
 def main() -> int:
@@ -110,16 +99,10 @@ def main() -> int:
     node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
-    deadline = time.monotonic() + 20.0
-    while pub_w.get_subscription_count() == 0 or pub_j.get_subscription_count() == 0:
-        ex.spin_once(timeout_sec=0.05)
-        if time.monotonic() > deadline:
-            print("twin_node did not come up:", twin.stderr.read().decode() if twin.stderr else "", file=sys.stderr)
-            twin.kill()
-            return 1
-    settle = time.monotonic() + 1.0  # let discovery finish on both sides before the clock starts
-    while time.monotonic() < settle:
-        ex.spin_once(timeout_sec=0.05)
+    if not wait_for_twin(ex, [pub_w, pub_j], 20.0):
+        print("twin_node did not come up:", twin.stderr.read().decode() if twin.stderr else "", file=sys.stderr)
+        twin.kill()
+        return 1
     rel_j = run.joint_stamp - spec.start_time
     rel_w = run.wrench_stamp - spec.start_time
     period = float(rel_w[-1]) + 0.01

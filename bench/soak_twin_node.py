@@ -43,22 +43,11 @@ from sensor_msgs.msg import JointState
 from ur5e_impulse_twin.core.synth import SensorModel, default_spec, synthesize_run
 from ur5e_impulse_twin.ros.convert import make_joint_state, make_wrench
 
+from twin_process import proc_stats, wait_for_twin
+
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 FAULTS = ("clean", "nan", "bad_joint_states", "stall", "clock_step", "saturation")
 RSS_FLAT_MB = 10.0
-
-
-def proc_stats(pid: int) -> tuple[float, float]:
-    """(user+system CPU seconds, RSS MB) of a process from /proc."""
-    with open(f"/proc/{pid}/stat") as fh:
-        fields = fh.read().rsplit(")", 1)[1].split()
-    cpu = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    rss = 0.0
-    with open(f"/proc/{pid}/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                rss = int(line.split()[1]) / 1024.0
-    return cpu, rss
 
 
 class Feeder:
@@ -165,16 +154,10 @@ def main() -> int:
     node.create_subscription(DiagnosticStatus, "/twin_node/run_result", on_result, 50)
     ex = SingleThreadedExecutor()
     ex.add_node(node)
-    deadline = time.monotonic() + 30.0
-    while feeder.pub_w.get_subscription_count() == 0 or feeder.pub_j.get_subscription_count() == 0:
-        ex.spin_once(timeout_sec=0.05)
-        if time.monotonic() > deadline:
-            print("twin_node did not come up:\n" + log_path.read_text(), file=sys.stderr)
-            twin.kill()
-            return 1
-    settle = time.monotonic() + 1.0
-    while time.monotonic() < settle:
-        ex.spin_once(timeout_sec=0.05)
+    if not wait_for_twin(ex, [feeder.pub_w, feeder.pub_j], 30.0):
+        print("twin_node did not come up:\n" + log_path.read_text(), file=sys.stderr)
+        twin.kill()
+        return 1
 
     seconds = 60.0 * args.minutes
     t_start = time.time()
