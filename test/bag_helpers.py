@@ -1,7 +1,8 @@
-"""Test helpers shared by the bag tests: editing a bag's metadata.yaml in place."""
+"""Test helpers shared by the bag tests: copying and damaging bags, editing a bag's metadata.yaml in place."""
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -32,3 +33,17 @@ def downgrade_metadata(path: Path, version: int) -> None:
             info.pop("files", None)
 
     edit_metadata(path, edit)
+
+
+def copy_bag(src: Path, dst: Path) -> Path:
+    """A writable copy of a (read-only) bag directory."""
+    dst.mkdir()
+    for item in src.iterdir():
+        shutil.copyfile(item, dst / item.name)
+    return dst
+
+
+def truncate(file: Path, fraction: float) -> None:
+    """Cut ``file`` to ``fraction`` of its length."""
+    data = file.read_bytes()
+    file.write_bytes(data[: int(len(data) * fraction)])

@@ -242,3 +242,36 @@ def make_twin(context: Context, store: Path | str, **params: Any) -> Any:
     overrides = [Parameter("store_path", value=str(store))]
     overrides += [Parameter(k, value=v) for k, v in params.items()]
     return TwinNode(context=context, parameter_overrides=overrides)
+
+
+def calibration_run(
+    feed: float,
+    effective_mass: float,
+    effective_inertia: float,
+    mean_force: float,
+    mean_torque: float,
+    *,
+    linear_impulse: float = 0.3,
+) -> Any:
+    """A stored rigid-robot calibration run of the default drill's group (ABS, 1200 rpm, 2 teeth, 5.5 mm)."""
+    from ur5e_impulse_twin.core.store import StoredRun
+
+    return StoredRun(
+        task="drilling",
+        material="ABS",
+        rpm=1200.0,
+        teeth=2,
+        diameter=0.0055,
+        robot="rigid",
+        feed_rate=feed,
+        effective_mass=effective_mass,
+        effective_mass_std=0.01,
+        effective_inertia=effective_inertia,
+        effective_inertia_std=1e-8,
+        linear_impulse=linear_impulse,
+        angular_impulse=1e-3,
+        mean_force=mean_force,
+        mean_torque=mean_torque,
+        chip_windows=100,
+        source="test",
+    )

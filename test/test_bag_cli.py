@@ -37,7 +37,7 @@ from ur5e_impulse_twin.bag.writer import DRIVER_QOS, write_run_bag
 from ur5e_impulse_twin.cli import main
 from ur5e_impulse_twin.core.synth import SynthRun, default_spec, synthesize_run
 
-from bag_helpers import downgrade_metadata, edit_metadata
+from bag_helpers import copy_bag, downgrade_metadata, edit_metadata, truncate
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / ".venv" / "bin" / "ur5e-twin"
@@ -270,19 +270,6 @@ def combine(parts: Sequence[Path], split: Path) -> Path:
     )
     (split / "metadata.yaml").write_text(yaml.safe_dump({"rosbag2_bagfile_information": merged}))
     return split
-
-
-def copy_bag(src: Path, dst: Path) -> Path:
-    """A writable copy of a bag directory."""
-    dst.mkdir()
-    for item in src.iterdir():
-        shutil.copyfile(item, dst / item.name)
-    return dst
-
-
-def truncate(file: Path, fraction: float) -> None:
-    data = file.read_bytes()
-    file.write_bytes(data[: int(len(data) * fraction)])
 
 
 @dataclass(frozen=True)

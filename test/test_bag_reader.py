@@ -32,7 +32,7 @@ from ur5e_impulse_twin.bag import (
 )
 from ur5e_impulse_twin.core.errors import TwinError
 
-from bag_helpers import downgrade_metadata, edit_metadata
+from bag_helpers import copy_bag, downgrade_metadata, edit_metadata, truncate
 
 REAL = Path(__file__).resolve().parents[2] / "shared" / "bags_real"
 WBAG = REAL / "rosbag2__rosbag2_py_test_resources_mcap_wbag"
@@ -183,19 +183,6 @@ def read_all(path: Path, **kwargs: Any) -> list[BagMessage]:
     with warnings.catch_warnings():
         warnings.simplefilter("error", BagWarning)
         return list(read_messages(path, **kwargs))
-
-
-def copy_bag(src: Path, dst: Path) -> Path:
-    """A writable copy of a (read-only) bag directory."""
-    dst.mkdir()
-    for item in src.iterdir():
-        shutil.copyfile(item, dst / item.name)
-    return dst
-
-
-def truncate(file: Path, fraction: float) -> None:
-    data = file.read_bytes()
-    file.write_bytes(data[: int(len(data) * fraction)])
 
 
 def need(path: Path) -> Path:

@@ -28,9 +28,7 @@ BAGS = Path(__file__).resolve().parents[1] / "bags"
 def test_sim_and_twin_executables_estimate_a_bundled_bag(tmp_path: Path) -> None:
     bag = BAGS / "val_drill_1200rpm_0p70mmps"
     truth = run_facts(open_bag(bag, scan=False))["ground_truth"]
-    twin = _start(
-        [_exe("twin_node"), "--ros-args", "-p", f"store_path:={tmp_path / 'store.sqlite'}"], tmp_path / "twin.log"
-    )
+    twin = _start(_node_args("twin_node", store_path=tmp_path / "store.sqlite"), tmp_path / "twin.log")
     sim = None
     try:
         with ros_context() as ctx:
@@ -74,7 +72,7 @@ def test_sim_and_twin_executables_estimate_a_bundled_bag(tmp_path: Path) -> None
 def test_missing_bag_path_is_one_error_and_exit_2(tmp_path: Path) -> None:
     missing = tmp_path / "no_such_bag"
     proc = subprocess.run(
-        [_exe("sim_node"), "--ros-args", "-p", "mode:=bag", "-p", f"bags:=[{missing}]"],
+        _node_args("sim_node", mode="bag", bags=f"[{missing}]"),
         capture_output=True,
         text=True,
         timeout=60,
@@ -100,8 +98,7 @@ def test_closed_loop_converges_within_six_holes(tmp_path: Path) -> None:
 
     truth = ground_truth_optimum([2e-4, 3.5e-4, 5e-4, 6.5e-4, 8e-4])
     twin = _start(
-        [_exe("twin_node"), "--ros-args", "-p", f"store_path:={tmp_path / 'store.sqlite'}", "-p", "feed_rate:=0.0002"],
-        tmp_path / "twin.log",
+        _node_args("twin_node", store_path=tmp_path / "store.sqlite", feed_rate=0.0002), tmp_path / "twin.log"
     )
     sim = None
     try:

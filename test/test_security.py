@@ -34,6 +34,8 @@ from ur5e_impulse_twin.core.config import load_yaml, safe_yaml
 from ur5e_impulse_twin.core.errors import ModelError
 from ur5e_impulse_twin.core.synth import default_spec, synthesize_run
 
+from bag_helpers import copy_bag
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "ur5e_impulse_twin"
 SCRIPT = ROOT / ".venv" / "bin" / "ur5e-twin"
@@ -310,13 +312,6 @@ def test_safe_yaml_reads_plain_data_and_unused_anchors() -> None:
 def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     run = synthesize_run(default_spec("drilling", feed_rate=0.002, thickness=0.003, seed=1))
     return write_run_bag(run, tmp_path_factory.mktemp("security") / "run")
-
-
-def copy_bag(src: Path, dst: Path) -> Path:
-    dst.mkdir()
-    for item in src.iterdir():
-        (dst / item.name).write_bytes(item.read_bytes())
-    return dst
 
 
 @pytest.mark.parametrize("kind", ["os.system", "open", "subprocess"])

@@ -16,11 +16,11 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 
 from ur5e_impulse_twin.core.robot import JOINT_NAMES
-from ur5e_impulse_twin.core.store import CalibrationStore, StoredRun
+from ur5e_impulse_twin.core.store import CalibrationStore
 from ur5e_impulse_twin.core.synth import SynthRun
 from ur5e_impulse_twin.ros.convert import make_joint_state
 
-from ros_harness import TwinRig, drilling_run, make_twin, ros_context, spin_until, values
+from ros_harness import TwinRig, calibration_run, drilling_run, make_twin, ros_context, spin_until, values
 
 WRENCH_TOPIC = "/force_torque_sensor_broadcaster/wrench"
 FEED = 6e-4
@@ -439,28 +439,18 @@ def test_joint_torque_limit_scales_the_load() -> None:
 
 def _seed_store(path: Path, run: SynthRun) -> None:
     """Two calibration runs of the twin's group, so it can predict (M*, I* from the truth)."""
-    f = run.spec
+    assert (run.spec.material, run.spec.rpm, run.spec.cutter.teeth) == ("ABS", 1200.0, 2)  # the twin's group
     with CalibrationStore(path) as store:
         for feed in (3e-4, 8e-4):
+            t = run.truth
             store.add(
-                StoredRun(
-                    task=f.task,
-                    material=f.material,
-                    rpm=f.rpm,
-                    teeth=f.cutter.teeth,
-                    diameter=f.cutter.diameter,
-                    robot="rigid",
-                    feed_rate=feed,
-                    effective_mass=run.truth.effective_mass,
-                    effective_mass_std=0.01,
-                    effective_inertia=run.truth.effective_inertia,
-                    effective_inertia_std=1e-8,
+                calibration_run(
+                    feed,
+                    t.effective_mass,
+                    t.effective_inertia,
+                    t.force * feed / FEED,
+                    t.torque * feed / FEED,
                     linear_impulse=0.5,
-                    angular_impulse=1e-3,
-                    mean_force=run.truth.force * feed / FEED,
-                    mean_torque=run.truth.torque * feed / FEED,
-                    chip_windows=100,
-                    source="test",
                 )
             )
 

@@ -33,6 +33,7 @@ from ros_harness import (
     Collector,
     Driver,
     TwinRig,
+    calibration_run,
     drilling_run,
     make_twin,
     node_args,
@@ -50,32 +51,10 @@ def run_a() -> SynthRun:
     return drilling_run(FEED, 4242)
 
 
-def _row(feed: float, mass: float) -> StoredRun:
-    return StoredRun(
-        task="drilling",
-        material="ABS",
-        rpm=1200.0,
-        teeth=2,
-        diameter=0.0055,
-        robot="rigid",
-        feed_rate=feed,
-        effective_mass=mass,
-        effective_mass_std=0.01,
-        effective_inertia=7.7e-6,
-        effective_inertia_std=1e-8,
-        linear_impulse=0.3,
-        angular_impulse=1e-3,
-        mean_force=13.7,
-        mean_torque=0.03,
-        chip_windows=100,
-        source="test",
-    )
-
-
 def _seeded(path: Path, n: int = 2) -> list[StoredRun]:
     with CalibrationStore(path) as store:
         for k in range(n):
-            store.add(_row(3e-4 + 1e-4 * k, 3.0 + k))
+            store.add(calibration_run(3e-4 + 1e-4 * k, 3.0 + k, 7.7e-6, 13.7, 0.03))
         return store.runs()
 
 
