@@ -2,8 +2,8 @@
 
 Per pose (issue 13): the ceiling is Pinocchio's raw ``crba`` + ``computeFrameJacobian`` (the two
 calls no state can do without), measured interleaved with ``state(q)`` in this run; the goal is
-state(q) with its mobility <= 3 x that. Also shown: the four Pinocchio calls state(q) makes (CRBA and
-frame Jacobian on its doubled-inertia model, Cholesky, M^-1: the rest of state(q) is Python and numpy),
+state(q) with its mobility <= 3 x that. Also shown: the four Pinocchio calls state(q) makes (CRBA,
+frame Jacobian, Cholesky, M^-1: the rest of state(q) is Python and numpy: two 6x6 products and the result),
 state(q) plus the near-singular flag (what the online estimator and the workspace scan read; it adds
 |det J|), and the straightforward state as it was (same Pinocchio quantities, numpy triu, solve, SVD, det).
 

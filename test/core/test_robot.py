@@ -257,19 +257,20 @@ def blockwise_error(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def plain_state(model: UR5eModel, data: pin.Data, q: np.ndarray) -> tuple[np.ndarray, ...]:
-    """M, J, TCP pose, Lambda_r^-1 as state(q) computed them on the model itself, before the doubled inertias."""
+    """M, J, TCP pose, Lambda_r^-1 by the same Pinocchio calls and products as state(q), on a Data of its own."""
     m = pin.crba(model.model, data, q)
     jac = pin.computeFrameJacobian(model.model, data, q, model.tcp_frame, LWA)
     pin.cholesky.decompose(model.model, data)
     lam = np.dot(np.dot(jac, pin.cholesky.computeMinv(model.model, data)), jac.T)
-    return m, jac, data.oMf[model.tcp_frame].homogeneous, (lam + lam.T) * 0.5
+    return m, jac, data.oMf[model.tcp_frame].homogeneous, lam
 
 
 def test_state_matches_the_straightforward_computation(bare: UR5eModel, tooled: UR5eModel) -> None:
     """state(q) against M by CRBA, J by computeJointJacobians, Lambda_r^-1 = J (M \\ J^T), at 1e-12.
 
-    And bit for bit against the same Pinocchio calls on the model itself: state(q) runs on the
-    doubled-inertia model, where 2 M and (2 M)^-1 = M^-1 / 2 are exact.
+    And bit for bit against the same Pinocchio calls on a Data of its own: state(q) shares nothing
+    between poses. The mobility is not symmetrised: M^-1 comes exactly symmetric from Pinocchio, and
+    J M^-1 J^T is symmetric to rounding.
     """
     rng = np.random.default_rng(21)
     for model in (bare, tooled):
@@ -293,7 +294,7 @@ def test_state_matches_the_straightforward_computation(bare: UR5eModel, tooled: 
             assert np.abs(st.tcp_rotation - pose.rotation).max() <= 1e-12
             assert np.abs(st.tcp_position - pose.translation).max() <= 1e-12 * np.abs(pose.translation).max()
             assert blockwise_error(st.mobility, lam) <= 1e-12
-            assert np.array_equal(st.mobility, st.mobility.T)
+            assert np.abs(st.mobility - st.mobility.T).max() <= 4 * np.finfo(float).eps * np.abs(st.mobility).max()
             w = abs(np.linalg.det(jac))
             assert st.manipulability == pytest.approx(w, rel=1e-12, abs=1e-15)
             assert np.allclose(st.singular_values, np.linalg.svd(jac, compute_uv=False), rtol=1e-12, atol=1e-14)

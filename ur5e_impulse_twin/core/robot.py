@@ -45,6 +45,11 @@ NEAR_SINGULAR_MANIPULABILITY = 1e-3
 
 _WORLD_AXES = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _F64 = np.dtype(np.float64)
+# Pinocchio's per-pose functions bound once (state(q) is the hot path of the scans and the twin)
+_crba = pin.crba
+_frame_jacobian = pin.computeFrameJacobian
+_cholesky_decompose = pin.cholesky.decompose
+_cholesky_minv = pin.cholesky.computeMinv
 
 
 @dataclass(frozen=True)
@@ -121,7 +126,7 @@ class RobotState:
     mass_matrix: Array
     """Joint-space inertia M(q) [kg m^2] (CRBA, with payload), symmetric 6x6."""
     mobility: Array
-    """Lambda_r^-1 = J M^-1 J^T (eq 8), 6x6, exactly symmetric."""
+    """Lambda_r^-1 = J M^-1 J^T (eq 8), 6x6, symmetric to rounding (M^-1 is exactly symmetric)."""
     near_singular_manipulability: float = NEAR_SINGULAR_MANIPULABILITY
     """|det J| below which :attr:`near_singular` is set."""
 
@@ -314,18 +319,23 @@ class UR5eModel:
 
         Pinocchio does the work: CRBA for M, the TCP frame Jacobian (with the forward
         kinematics of the TCP), the Cholesky factors of M and M^-1 from them; numpy adds
-        only J M^-1 J^T and its symmetrisation (two 6x6 products, one sum).
+        only J M^-1 J^T (two 6x6 products). M^-1 comes exactly symmetric, so the mobility is
+        symmetric to rounding (~1e-16 of its largest entry); it is not symmetrised again (one
+        more elementwise pass, a fifth of the call), and its users read one triangle
+        (``eigh``) or quadratic forms.
         """
-        qv = self.check_q(q)
+        # check_q's fast path inlined (its call is ~3 % of state(q)); anything else goes through check_q
+        if type(q) is np.ndarray and q.dtype is _F64 and q.shape == (6,) and math.isfinite(sum(q.tolist())):
+            qv: Array = q
+        else:
+            qv = self.check_q(q)
         model, data = self.model, self.data
-        mass = pin.crba(model, data, qv)
-        jac = pin.computeFrameJacobian(model, data, qv, self.tcp_frame, _WORLD_AXES)
-        pin.cholesky.decompose(model, data)
-        # ndarray.dot is np.dot without the __array_function__ dispatch; adding a C-ordered copy
-        # of the transpose is faster on a 6x6 than adding the strided view (the same sums).
-        lam = jac.dot(pin.cholesky.computeMinv(model, data)).dot(jac.T)
+        mass = _crba(model, data, qv)
+        jac = _frame_jacobian(model, data, qv, self.tcp_frame, _WORLD_AXES)
+        _cholesky_decompose(model, data)
+        # ndarray.dot is np.dot without the __array_function__ dispatch
+        mobility = jac.dot(_cholesky_minv(model, data)).dot(jac.T)
         pose = self._tcp_pose.homogeneous  # a copy: .rotation / .translation would view the Data
-        mobility = (lam + lam.T.copy()) * 0.5
         return RobotState._of(qv, pose, jac, mass, mobility, self.near_singular_manipulability)
 
     def mobility(self, q: ArrayLike) -> Array:
