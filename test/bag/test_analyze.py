@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import pytest
@@ -171,11 +172,16 @@ def test_round_trip_through_the_command(fresh: list[Path], tmp_path: Path, capsy
     assert d["recommended_feed"]["drilling ABS 1200 rpm"] == drill["recommended_feed"]
     assert [v["run"] for v in drill["validations"]] == ["drilling_free_2"]
     page = (report / "index.html").read_text()
-    pngs = sorted(p.name for p in report.glob("*.png"))
-    assert "trends_drilling.png" in pngs and "validation_drilling_free_2.png" in pngs and "runs.png" in pngs
-    for name in pngs:
-        assert name in page
-        assert (report / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    figures = sorted(p.name for p in report.glob("*.svg"))
+    assert {"trends_drilling.svg", "validation_drilling_free_2.svg", "runs.svg", "comparison.svg"} <= set(figures)
+    assert any(n.startswith("objective_drilling_") for n in figures)
+    for name in figures:
+        assert f'<img src="{name}"' in page
+        root = ElementTree.parse(report / name).getroot()  # well-formed XML, an SVG document
+        assert root.tag == "{http://www.w3.org/2000/svg}svg"
+    runs = ElementTree.parse(report / "runs.svg").getroot()
+    titles = [t.text for t in runs.iter("{http://www.w3.org/2000/svg}text")]
+    assert all(r["name"] in titles for r in d["runs"])  # one panel per run, titled with its name
     assert "drilling_free_2" in page and "recommended" in page
 
 

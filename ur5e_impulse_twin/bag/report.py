@@ -1,11 +1,14 @@
-"""The analysis report: a folder of PNGs and one ``index.html`` that shows them with the tables.
+"""The analysis report: a folder of SVG charts and one ``index.html`` that shows them with the tables.
 
 Figures after the paper: M* and I* against feed per spindle speed (Figs. 12-13), the
 eq-24 objective for several beta with the optimum marked (Figs. 14-15), predicted
 against measured impulse per chip window over time for the validation runs (Figs.
 17-18), the quantitative comparison (Fig. 19), and every run's chip impulses with
-its engagement phases. The "Sensor noise" section shows a sweep made by ``ur5e-twin
-noise-sweep`` when one is given (``bag/noise_section.py``); the report never runs one.
+its engagement phases. They are written as SVG by ``svgplot`` (vector charts, ~2 ms
+each; matplotlib took four times the analysis for them). The "Sensor noise" section
+shows a sweep made by ``ur5e-twin noise-sweep`` when one is given
+(``bag/noise_section.py``, a matplotlib PNG, as the demo's live-runs figure); the
+report never runs one.
 """
 
 from __future__ import annotations
@@ -17,29 +20,29 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
 
 from ..core.errors import OutputError
 from ..core.noise_sweep import SweepSet
-from ..plots import plot_objective, save_figure
+from ..svgplot import BLUE, RED, TAB10, VIRIDIS, Axes, Figure
 from .analyze import Analysis, Group, RunResult, Validation
 
-PHASE_COLORS = {"approach": "0.92", "entry": "#fde0c5", "full": "#d4f0d4", "exit": "#fde0c5", "retract": "0.92"}
+PHASE_COLORS = {"approach": "#ebebeb", "entry": "#fde0c5", "full": "#d4f0d4", "exit": "#fde0c5", "retract": "#ebebeb"}
+
+
+def _shade_phases(ax: Axes, phases: Mapping[str, tuple[float, float]], t0: float) -> None:
+    for name, (a, b) in phases.items():
+        ax.vspan(a - t0, b - t0, color=PHASE_COLORS[name])
 
 
 def _trends_figure(task: str, groups: list[Group], path: Path) -> Path:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
-    colors = plt.cm.tab10(np.arange(10))
+    fig = Figure(1100, 440)
+    axes = fig.grid(1, 2, left=80, right=20, top=40, bottom=55, wspace=95)
     for c, g in enumerate(groups):
-        color = colors[c % 10]
-        for ax, key, std, trend, unit, scale in (
-            (axes[0], "effective_mass", "effective_mass_std", g.mass_trend, "kg", 1.0),
-            (axes[1], "effective_inertia", "effective_inertia_std", g.inertia_trend, "kg m^2", 1.0),
+        color = TAB10[c % 10]
+        for ax, key, std, trend in (
+            (axes[0], "effective_mass", "effective_mass_std", g.mass_trend),
+            (axes[1], "effective_inertia", "effective_inertia_std", g.inertia_trend),
         ):
             for r in g.runs:
                 est = r.estimate
@@ -47,96 +50,112 @@ def _trends_figure(task: str, groups: list[Group], path: Path) -> Path:
                     continue
                 marker = "o" if r.facts.get("robot") == "rigid" else "^"
                 ax.errorbar(
-                    est.feed_rate * 1000,
-                    getattr(est, key) * scale,
-                    yerr=getattr(est, std) * scale,
-                    fmt=marker,
-                    color=color,
-                    ms=6,
-                    capsize=3,
+                    [est.feed_rate * 1000], [getattr(est, key)], [getattr(est, std)], marker=marker, color=color
                 )
                 if r.truth is not None:
-                    ax.plot(float(r.facts["feed_rate"]) * 1000, r.truth[key] * scale, "x", color="k", ms=6)
+                    ax.markers([float(r.facts["feed_rate"]) * 1000], [r.truth[key]], marker="x", color="#000", size=7)
             if trend is not None:
-                f = np.linspace(
-                    min(r.estimate.feed_rate for r in g.runs if r.estimate),
-                    max(r.estimate.feed_rate for r in g.runs if r.estimate),
-                    50,
-                )
-                ax.plot(f * 1000, trend(f) * scale, "-", color=color, lw=1.2, label=f"{g.key.rpm:g} rpm")
-            ax.set_xlabel("feed rate [mm/s]")
-            ax.set_ylabel(f"{'M*' if key == 'effective_mass' else 'I*'} [{unit}]")
-            ax.grid(alpha=0.3)
-    for ax in axes:
-        values = [y for line in ax.get_lines() for y in np.atleast_1d(line.get_ydata()) if np.isfinite(y) and y > 0]
-        if values and max(values) / min(values) > 20.0:
-            ax.set_yscale("log")  # spindle speeds an order of magnitude apart: one linear axis hides the lower
-    axes[0].set_title(f"{task}: effective mass against feed")
-    axes[1].set_title(f"{task}: effective inertia against feed")
-    for ax in axes:
-        ax.plot([], [], "o", color="0.4", label="calibration run (rigid)")
-        ax.plot([], [], "^", color="0.4", label="validation run (UR5e)")
-        ax.plot([], [], "x", color="k", label="ground truth")
-        ax.legend(fontsize=8)
-    return save_figure(fig, path, tight=False)  # constrained layout fits it already
+                feeds = [r.estimate.feed_rate for r in g.runs if r.estimate]
+                f = np.linspace(min(feeds), max(feeds), 50)
+                ax.plot(f * 1000, trend(f), color=color, width=1.4, label=f"{g.key.rpm:g} rpm")
+    for ax, key, unit in ((axes[0], "M*", "kg"), (axes[1], "I*", "kg m^2")):
+        values = np.concatenate(ax.y_values()) if ax.y_values() else np.zeros(0)
+        values = values[np.isfinite(values) & (values > 0)]
+        if values.size and values.max() / values.min() > 20.0:
+            ax.yscale = "log"  # spindle speeds an order of magnitude apart: one linear axis hides the lower
+        ax.xlabel = "feed rate [mm/s]"
+        ax.ylabel = f"{key} [{unit}]"
+        ax.legend_entry("calibration run (rigid)", "#666", marker="o")
+        ax.legend_entry("validation run (UR5e)", "#666", marker="^")
+        ax.legend_entry("ground truth", "#000", marker="x")
+        ax.legend_loc = "best"
+    axes[0].title = f"{task}: effective mass against feed"
+    axes[1].title = f"{task}: effective inertia against feed"
+    return fig.save(path)
 
 
 def _validation_figure(v: Validation, run: RunResult, path: Path) -> Path:
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True, constrained_layout=True)
+    fig = Figure(900, 600)
     est = run.estimate
     assert est is not None
     t0 = est.phases["approach"][0]
+    d = v.to_dict()
+    fig.title = (
+        f"{v.run}: feed {v.feed * 1000:.3g} mm/s; mean |error| {d['linear']['mean_abs_error']:.3g} N s, "
+        f"{d['angular']['mean_abs_error']:.3g} N m s"
+    )
+    axes = fig.grid(2, 1, left=85, right=20, top=40, bottom=50, hspace=25)
+    span = (min(a for a, _ in est.phases.values()) - t0, max(b for _, b in est.phases.values()) - t0)
     for ax, meas, pred, label, unit in (
         (axes[0], v.measured_linear, v.predicted_linear, "linear impulse", "N s"),
         (axes[1], v.measured_angular, v.predicted_angular, "angular impulse", "N m s"),
     ):
-        for name, (a, b) in est.phases.items():
-            ax.axvspan(a - t0, b - t0, color=PHASE_COLORS[name], lw=0)
-        ax.plot(v.time, meas, ".", ms=2, color="tab:blue", label="measured (per chip window)")
-        ax.plot(v.time, pred, "-", lw=1.6, color="tab:red", label="predicted, eq 23 with the live robot term")
-        ax.set_ylabel(f"{label} [{unit}]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="lower center")
-    axes[1].set_xlabel("time [s]")
-    d = v.to_dict()
-    axes[0].set_title(
-        f"{v.run}: feed {v.feed * 1000:.3g} mm/s; mean |error| {d['linear']['mean_abs_error']:.3g} N s, "
-        f"{d['angular']['mean_abs_error']:.3g} N m s",
-        fontsize=10,
-    )
-    return save_figure(fig, path, tight=False)  # constrained layout fits it already
+        _shade_phases(ax, est.phases, t0)
+        ax.markers(v.time, meas, marker=".", size=2.5, color=BLUE, label="measured (per chip window)")
+        ax.plot(v.time, pred, color=RED, width=1.6, label="predicted, eq 23 with the live robot term")
+        ax.ylabel = f"{label} [{unit}]"
+        ax.xlim = span
+    axes[0].legend_loc = "lower center"
+    axes[1].xlabel = "time [s]"
+    return fig.save(path)
 
 
 def _comparison_figure(validations: list[Validation], path: Path) -> Path:
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), constrained_layout=True)
-    names = [v.run for v in validations]
-    x = np.arange(len(names))
+    fig = Figure(1100, 460)
+    axes = fig.grid(1, 2, left=80, right=20, top=40, bottom=95, wspace=95)
+    names = [v.run.replace("val_", "").replace("_1200rpm", "") for v in validations]
+    x = np.arange(len(names), dtype=float)
     for ax, kind, unit in ((axes[0], "linear", "N s"), (axes[1], "angular", "N m s")):
         dd = [v.to_dict()[kind] for v in validations]
         # Points, not bars: the runs' impulses are orders of magnitude apart (drilling, milling), so the axis is
         # logarithmic, and a bar's length on a log axis depends on where the axis happens to start.
-        predicted = [d["mean_predicted"] for d in dd]
-        measured = [d["mean_measured"] for d in dd]
-        ax.vlines(x, np.minimum(predicted, measured), np.maximum(predicted, measured), color="0.6", lw=1)
-        ax.plot(x, predicted, "o", ms=7, label="predicted (eq 23)", color="tab:red")
-        ax.plot(x, measured, "s", ms=6, mfc="none", mew=1.5, label="measured", color="tab:blue")
+        predicted = np.array([d["mean_predicted"] for d in dd], dtype=float)
+        measured = np.array([d["mean_measured"] for d in dd], dtype=float)
+        ax.vsegments(x, np.minimum(predicted, measured), np.maximum(predicted, measured), color="#999")
+        ax.markers(x, predicted, marker="o", size=8, color=RED, label="predicted (eq 23)")
+        ax.markers(x, measured, marker="s", size=8, color=BLUE, fill=False, label="measured")
         for i, d in enumerate(dd):
-            ax.annotate(
-                f"|e| {d['mean_abs_error']:.2g}",
-                (x[i], max(d["mean_predicted"], d["mean_measured"])),
-                textcoords="offset points",
-                xytext=(0, 3),
-                ha="center",
-                fontsize=7,
-            )
-        ax.set_xticks(x, [n.replace("val_", "").replace("_1200rpm", "") for n in names], rotation=20, fontsize=8)
-        ax.set_ylabel(f"{kind} impulse per chip [{unit}]")
-        ax.set_yscale("log")
-        ax.set_title(f"{kind} impulse: predicted vs measured (full engagement)")
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3, axis="y", which="both")
-        ax.set_xlim(-0.6, len(names) - 0.4)
-    return save_figure(fig, path, tight=False)  # constrained layout fits it already
+            ax.text(x[i], max(d["mean_predicted"], d["mean_measured"]), f"|e| {d['mean_abs_error']:.2g}", dy=-8, size=8)
+        ax.xticks = ([float(k) for k in x], names, 20.0)
+        ax.xlim = (-0.6, len(names) - 0.4)
+        ax.yscale = "log"
+        ax.grid = "y"
+        ax.ylabel = f"{kind} impulse per chip [{unit}]"
+        ax.title = f"{kind} impulse: predicted vs measured (full engagement)"
+        ax.legend_loc = "best"
+    return fig.save(path)
+
+
+def _objective_figure(curves: Mapping[float, Mapping[str, Any]], path: Path, title: str, tested: list[float]) -> Path:
+    """O(f) for several beta (Figs. 14-15), as ``plots.plot_objective`` draws it for ``optimize --png``."""
+    fig = Figure(820, 520)
+    ax = fig.add_axes(80, 40, 715, 420, title=title, xlabel="feed rate [mm/s]", ylabel="objective O [-]")
+    ax.legend_loc = "best"
+    betas = sorted(curves)
+    for k, beta in enumerate(betas):
+        c = curves[beta]
+        color = VIRIDIS[round(k * (len(VIRIDIS) - 1) / max(len(betas) - 1, 1))]
+        f = np.asarray(c["feeds"], dtype=float) * 1000.0
+        first = beta == betas[0]
+        ax.plot(f, c["objective"], color=color, label=f"beta = {beta:g}")
+        opt = (c["optimal_feed"] * 1000.0, c["optimal_objective"])
+        ax.markers([opt[0]], [opt[1]], marker="o", size=11, color=RED, fill=False, z=5)
+        ax.text(opt[0], opt[1], f"{c['optimal_feed'] * 1000:.3g} mm/s", dx=24, dy=-9, size=9)
+        paper = c.get("paper_optimum")
+        if paper:
+            tf = np.asarray(paper["tested_feeds"], dtype=float) * 1000.0
+            ax.markers(tf, paper["tested_objective"], marker="s", size=6, color=color, fill=False)
+            ax.markers([paper["feed"] * 1000.0], [paper["objective"]], marker="s", size=8, color=RED, z=6)
+        fmax = c.get("feasible_max_feed")
+        if fmax is not None and fmax < float(np.max(c["feeds"])) - 1e-15:
+            ax.vline(fmax * 1000.0, color="crimson", width=0.8, dash="5 3")
+        if first:
+            ax.legend_entry("continuous optimum", RED, marker="o", fill=False)
+            if paper:
+                ax.legend_entry("paper's optimum (lowest O of the tested feeds)", RED, marker="s")
+    for ft in tested:
+        ax.vline(ft * 1000.0, color="#ccc", width=0.6)
+    return fig.save(path)
 
 
 DISPLAY_POINTS = 1500
@@ -147,28 +166,22 @@ def _runs_figure(runs: list[RunResult], path: Path) -> Path:
     ok = [r for r in runs if r.estimate is not None]
     cols = 4
     rows = max(1, math.ceil(len(ok) / cols))
-    # fixed margins, one pair of axis labels: constrained layout of 20 panels cost most of the report's time
-    height = 2.3 * rows + 0.9
-    fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, height), squeeze=False)
-    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.5 / height, top=1 - 0.75 / height, wspace=0.25, hspace=0.45)
-    for ax in axes.flat[len(ok) :]:
-        ax.axis("off")
-    for ax, r in zip(axes.flat, ok, strict=False):
+    fig = Figure(1400, 230 * rows + 90, font_size=10)
+    fig.title = "Chip-window linear impulse of every run; shading: approach / entry / full / exit / retract"
+    axes = fig.grid(rows, cols, left=75, right=15, top=50, bottom=55, wspace=70, hspace=45)
+    fig.text(fig.width / 2, fig.height - 12, "time [s] from the approach")
+    fig.text(16, fig.height / 2, "F_hat per chip [N s]", rotate=90)
+    del fig.axes[len(ok) :]
+    for ax, r in zip(axes, ok, strict=False):
         est = r.estimate
         assert est is not None
         t0 = est.phases["approach"][0]
-        for name, (a, b) in est.phases.items():
-            ax.axvspan(a - t0, b - t0, color=PHASE_COLORS[name], lw=0)
+        _shade_phases(ax, est.phases, t0)
         w = est.windows
         step = max(1, math.ceil(w.start.size / DISPLAY_POINTS))
-        ax.plot((0.5 * (w.start + w.end) - t0)[::step], w.linear_impulse[::step], ".", ms=1.5, color="tab:blue")
-        ax.set_title(r.name, fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.locator_params(nbins=4)  # fewer ticks to lay out and draw
-    fig.supxlabel("time [s] from the approach", fontsize=8)
-    fig.supylabel("F_hat per chip [N s]", fontsize=8)
-    fig.suptitle("Chip-window linear impulse of every run; shading: approach / entry / full / exit / retract")
-    return save_figure(fig, path, tight=False)
+        ax.markers((0.5 * (w.start + w.end) - t0)[::step], w.linear_impulse[::step], marker=".", size=2.2, color=BLUE)
+        ax.title = r.name
+    return fig.save(path)
 
 
 def _table(headers: list[str], rows: list[list[str]]) -> str:
@@ -206,15 +219,15 @@ def write_report(
     for g in analysis.groups:
         by_task.setdefault(g.key.task, []).append(g)
     for task, groups in sorted(by_task.items()):
-        p = _trends_figure(task, groups, out / f"trends_{task}.png")
+        p = _trends_figure(task, groups, out / f"trends_{task}.svg")
         images.append((p.name, f"{task}: M* and I* against feed (paper Figs. 12-13)"))
     for g in analysis.groups:
         if not g.optimizations:
             continue
         curves = {b: o.to_dict() for b, o in g.optimizations.items()}
         tested = [r.estimate.feed_rate for r in g.calibration if r.estimate]
-        name = f"objective_{g.key.task}_{g.key.rpm:.0f}rpm.png"
-        p = plot_objective(curves, out / name, title=f"{g.label}: objective O(f), eq 24", tested=tested)
+        name = f"objective_{g.key.task}_{g.key.rpm:.0f}rpm.svg"
+        p = _objective_figure(curves, out / name, f"{g.label}: objective O(f), eq 24", tested)
         images.append(
             (
                 p.name,
@@ -225,12 +238,12 @@ def write_report(
     runs_by_name = {r.name: r for r in analysis.runs}
     validations = [v for g in analysis.groups for v in g.validations]
     for v in validations:
-        p = _validation_figure(v, runs_by_name[v.run], out / f"validation_{v.run}.png")
+        p = _validation_figure(v, runs_by_name[v.run], out / f"validation_{v.run}.svg")
         images.append((p.name, f"{v.run}: predicted vs measured impulse (Figs. 17-18)"))
     if validations:
-        p = _comparison_figure(validations, out / "comparison.png")
+        p = _comparison_figure(validations, out / "comparison.svg")
         images.append((p.name, "Quantitative comparison, predicted vs measured (Fig. 19)"))
-    p = _runs_figure(list(analysis.runs), out / "runs.png")
+    p = _runs_figure(list(analysis.runs), out / "runs.svg")
     images.append((p.name, "Every run: chip-window impulse and engagement phases"))
 
     d = analysis.to_dict()
