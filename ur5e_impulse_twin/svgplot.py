@@ -109,6 +109,8 @@ class Axes:
     legend_loc: str | None = None
     _items: list[tuple[int, Draw]] = field(default_factory=list)
     _span_x: list[float] = field(default_factory=list)
+    _lines: list[tuple[Array, Array]] = field(default_factory=list)
+    _rules: list[tuple[float, int]] = field(default_factory=list)
     _xs: list[Array] = field(default_factory=list)
     _ys: list[Array] = field(default_factory=list)
     _legend: list[_Legend] = field(default_factory=list)
@@ -136,6 +138,7 @@ class Axes:
     ) -> None:
         """A line through the points (broken where a value is missing)."""
         xa, ya = self._data(x, y)
+        self._lines.append((xa, ya))
         self._items.append((2, lambda px, py: _line(px(xa), py(ya), color, width, dash)))
         if label:
             self._legend.append(_Legend(label, color, line=True, dash=dash))
@@ -199,19 +202,39 @@ class Axes:
 
         self._items.append((0, draw))
 
-    def vline(self, x: float, *, color: str = GREY, width: float = 1.0, dash: str | None = None) -> None:
+    def vline(
+        self, x: float, *, color: str = GREY, width: float = 1.0, dash: str | None = None, label: str = ""
+    ) -> None:
         """A vertical line over the whole height (not counted in the limits)."""
-        at = np.asarray([float(x)])
+        self._rule(x, 0, color, width, dash)
+        if label:
+            self._legend.append(_Legend(label, color, line=True, dash=dash))
+
+    def hline(
+        self, y: float, *, color: str = GREY, width: float = 1.0, dash: str | None = None, label: str = ""
+    ) -> None:
+        """A horizontal line over the whole width (counted in the limits, so it shows)."""
+        self._ys.append(np.asarray([float(y)]))
+        self._xs.append(np.asarray([math.nan]))  # in the y limits only
+        self._rule(y, 1, color, width, dash)
+        if label:
+            self._legend.append(_Legend(label, color, line=True, dash=dash))
+
+    def _rule(self, at: float, axis: int, color: str, width: float, dash: str | None) -> None:
+        value = np.asarray([float(at)])
+        self._rules.append((float(at), axis))
 
         def draw(px: Mapper, py: Mapper) -> str:
-            p = float(px(at)[0])
+            p = float((px if axis == 0 else py)(value)[0])
             if not math.isfinite(p):
                 return ""
             dash_attr = f' stroke-dasharray="{dash}"' if dash else ""
-            return (
-                f'<path d="M{_num(p)} {_num(self.top)}v{_num(self.height)}" stroke="{color}" '
-                f'stroke-width="{width}"{dash_attr}/>'
+            d = (
+                f"M{_num(p)} {_num(self.top)}v{_num(self.height)}"
+                if axis == 0
+                else f"M{_num(self.left)} {_num(p)}h{_num(self.width)}"
             )
+            return f'<path d="{d}" stroke="{color}" stroke-width="{width}"{dash_attr}/>'
 
         self._items.append((1, draw))
 
@@ -333,13 +356,35 @@ class Axes:
                 f'font-size="{_num(fs)}">{_esc(self.ylabel)}</text>'
             )
         if self._legend and self.legend_loc:
-            if self._xs:
-                xs, ys = px(np.concatenate(self._xs)), py(np.concatenate(self._ys))
-                ok = np.isfinite(xs) & np.isfinite(ys)
-                out.extend(self._legend_box(xs[ok], ys[ok]))
-            else:
-                out.extend(self._legend_box(np.zeros(0), np.zeros(0)))
+            out.extend(self._legend_box(*self._occupied(px, py)))
         return out
+
+    def _occupied(self, px: Mapper, py: Mapper) -> tuple[Array, Array]:
+        """Pixel points of what is drawn, for the legend to keep off: every point, lines every few pixels."""
+        xs = [px(x) for x in self._xs]
+        ys = [py(y) for y in self._ys]
+        for x, y in self._lines:  # a line's course between its points
+            a, b = px(x), py(y)
+            ok = np.isfinite(a) & np.isfinite(b)
+            a, b = a[ok], b[ok]
+            if a.size > 1:
+                steps = np.ceil(np.hypot(np.diff(a), np.diff(b)) / 6.0).astype(int) + 1
+                t = np.concatenate([k + np.arange(n) / n for k, n in enumerate(steps.tolist())])
+                xs.append(np.interp(t, np.arange(a.size), a))
+                ys.append(np.interp(t, np.arange(b.size), b))
+        along = np.linspace(0.0, 1.0, 60)
+        for at, axis in self._rules:
+            if axis == 0:
+                xs.append(np.full(60, px(np.asarray([at]))[0]))
+                ys.append(self.top + along * self.height)
+            else:
+                xs.append(self.left + along * self.width)
+                ys.append(np.full(60, py(np.asarray([at]))[0]))
+        if not xs:
+            return np.zeros(0), np.zeros(0)
+        x, y = np.concatenate(xs), np.concatenate(ys)
+        ok = np.isfinite(x) & np.isfinite(y)
+        return x[ok], y[ok]
 
     def _xtick_drop(self) -> float:
         if self.xticks and self.xticks[2]:

@@ -1,10 +1,11 @@
-"""The demo's live runs on the report page: written by the demo, read back, shown as a table and a PNG."""
+"""The demo's live runs on the report page: written by the demo, read back, shown as a table and a chart."""
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import pytest
 
@@ -73,8 +74,10 @@ def test_the_report_shows_the_live_table_and_the_recommendation_over_runs(tmp_pa
     assert "<td>val_drill_1200rpm_0p70mmps</td>" in page and "too few chip windows" in page
     assert "<td>0.593</td>" in page  # the recommendation after run 2, in mm/s
     assert "converged to 0.595 mm/s (within 2 % from run 4 on)" in page and "(-1.0 %)" in page
-    png = tmp_path / "report" / LIVE_RUNS_FIGURE
-    assert png.stat().st_size > 10_000 and f'src="{LIVE_RUNS_FIGURE}"' in page
+    chart = ElementTree.parse(tmp_path / "report" / LIVE_RUNS_FIGURE).getroot()
+    assert f'src="{LIVE_RUNS_FIGURE}"' in page
+    texts = [t.text for t in chart.iter("{http://www.w3.org/2000/svg}text")]
+    assert "ground-truth optimum" in texts and "within 2 % from run 4" in texts and "effective mass per run" in texts
     plain = write_report(analysis, tmp_path / "plain").read_text()
     assert "live twin" not in plain and not (tmp_path / "plain" / LIVE_RUNS_FIGURE).exists()
 

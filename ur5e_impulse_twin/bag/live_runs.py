@@ -3,7 +3,7 @@
 ``ur5e-twin demo`` writes what the twin reported run by run into :data:`LIVE_RUNS_FILE`
 (JSON: ``rows``, ``recommendations``, ``ground_truth_optimum``, ``final_recommendation``,
 ``converged_after_run``); :func:`live_runs_section` turns it into the report's section: the
-table and a PNG of the recommended feed over the runs (and M* per run against its ground
+table and a chart (SVG) of the recommended feed over the runs (and M* per run against its ground
 truth). Feeds are m/s in the file, mm/s on the page.
 """
 
@@ -17,19 +17,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
-from matplotlib.ticker import MaxNLocator
-
 from ..core.errors import OutputError
 from ..core.jsonable import jsonable
-from ..plots import save_figure
+from ..svgplot import BLUE, RED, Figure
 
 LIVE_RUNS_FILE = "live_runs.json"
-LIVE_RUNS_FIGURE = "live_recommendation.png"
+LIVE_RUNS_FIGURE = "live_recommendation.svg"
 
 
 def save_live_runs(path: str | os.PathLike[str], result: Mapping[str, Any]) -> Path:
@@ -80,30 +73,34 @@ def _converged_run(data: Mapping[str, Any]) -> int | None:
 
 def _figure(data: Mapping[str, Any], path: Path) -> Path:
     rows = [r for r in data["rows"] if isinstance(r, dict) and isinstance(r.get("recommended_feed_rate"), float)]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.0), constrained_layout=True)
+    fig = Figure(1100, 420)
+    rec, mass = fig.grid(1, 2, left=75, right=20, top=40, bottom=55, wspace=90)
     runs = [int(r.get("run", k + 1)) for k, r in enumerate(rows)]
-    axes[0].plot(runs, [r["recommended_feed_rate"] * 1000 for r in rows], "o-", color="tab:red", label="twin")
+    feeds = [r["recommended_feed_rate"] * 1000 for r in rows]
+    rec.plot(runs, feeds, color=RED, label="twin")
+    rec.markers(runs, feeds, marker="o", color=RED)
     truth = data.get("ground_truth_optimum")
     if isinstance(truth, float):
-        axes[0].axhline(truth * 1000, color="k", ls="--", lw=1, label="ground-truth optimum")
+        rec.hline(truth * 1000, color="#000", dash="6 3", label="ground-truth optimum")
     converged = _converged_run(data)
     if converged is not None:
-        axes[0].axvline(converged, color="0.6", ls=":", lw=1, label=f"within 2 % from run {converged}")
-    axes[0].set_xlabel("run")
-    axes[0].set_ylabel("recommended feed [mm/s]")
-    axes[0].set_title("the twin's recommendation after each run")
+        rec.vline(converged, color="#999", dash="2 3", label=f"within 2 % from run {converged}")
+    rec.xlabel, rec.ylabel, rec.title = "run", "recommended feed [mm/s]", "the twin's recommendation after each run"
     est = [r for r in rows if isinstance(r.get("effective_mass"), float)]
-    axes[1].plot([r["run"] for r in est], [r["effective_mass"] for r in est], "^", color="tab:blue", label="twin M*")
+    mass.markers([r["run"] for r in est], [r["effective_mass"] for r in est], marker="^", color=BLUE, label="twin M*")
     known = [r for r in est if isinstance(r.get("truth_effective_mass"), float)]
-    axes[1].plot([r["run"] for r in known], [r["truth_effective_mass"] for r in known], "x", color="k", label="truth")
-    axes[1].set_xlabel("run")
-    axes[1].set_ylabel("M* [kg]")
-    axes[1].set_title("effective mass per run")
-    for ax in axes:
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    return save_figure(fig, path)
+    mass.markers(
+        [r["run"] for r in known], [r["truth_effective_mass"] for r in known], marker="x", color="#000", label="truth"
+    )
+    mass.xlabel, mass.ylabel, mass.title = "run", "M* [kg]", "effective mass per run"
+    last = max([*runs, 1])
+    every = max(1, math.ceil(last / 12))
+    ticks = [float(k) for k in range(1, last + 1, every)]  # runs are whole numbers
+    for ax in (rec, mass):
+        ax.xticks = (ticks, [f"{k:g}" for k in ticks], 0.0)
+        ax.xlim = (0.5, last + 0.5)
+        ax.legend_loc = "best"
+    return fig.save(path)
 
 
 def live_runs_section(data: Mapping[str, Any], out_dir: Path, table: Any) -> tuple[str, Sequence[tuple[str, str]]]:

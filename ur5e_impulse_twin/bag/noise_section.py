@@ -14,7 +14,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ..core.noise_sweep import SweepSet
-from ..plots import plot_noise_sweep
 
 NOISE_FIGURE = "noise_sweep.png"
 HOW_TO = (
@@ -33,6 +32,8 @@ def noise_section(
     """The section's HTML (and its figure, written into ``out``); ``table`` is the report's table maker."""
     if sweep is None:
         return f"<h2>Sensor noise</h2>\n<p>{HOW_TO}</p>\n"
+    from ..plots import plot_noise_sweep  # matplotlib, loaded only when a sweep is shown
+
     figure = plot_noise_sweep(sweep.sweeps, out / NOISE_FIGURE, tolerance=sweep.tolerance)
     rows = []
     for s in sweep.sweeps:
