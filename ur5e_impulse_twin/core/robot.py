@@ -50,6 +50,7 @@ _crba = pin.crba
 _frame_jacobian = pin.computeFrameJacobian
 _cholesky_decompose = pin.cholesky.decompose
 _cholesky_minv = pin.cholesky.computeMinv
+_NDARRAY, _isfinite, _new = np.ndarray, math.isfinite, object.__new__
 
 
 @dataclass(frozen=True)
@@ -129,19 +130,6 @@ class RobotState:
     """Lambda_r^-1 = J M^-1 J^T (eq 8), 6x6, symmetric to rounding (M^-1 is exactly symmetric)."""
     near_singular_manipulability: float = NEAR_SINGULAR_MANIPULABILITY
     """|det J| below which :attr:`near_singular` is set."""
-
-    @classmethod
-    def _of(cls, q: Array, pose: Array, jac: Array, mass: Array, mobility: Array, threshold: float) -> RobotState:
-        # The frozen dataclass __init__ costs ~0.4 us a field; this per-pose path fills __dict__ directly.
-        st = object.__new__(cls)
-        d = st.__dict__
-        d["q"] = q
-        d["tcp_pose"] = pose
-        d["jacobian"] = jac
-        d["mass_matrix"] = mass
-        d["mobility"] = mobility
-        d["near_singular_manipulability"] = threshold
-        return st
 
     @cached_property
     def tcp_rotation(self) -> Array:
@@ -325,7 +313,7 @@ class UR5eModel:
         (``eigh``) or quadratic forms.
         """
         # check_q's fast path inlined (its call is ~3 % of state(q)); anything else goes through check_q
-        if type(q) is np.ndarray and q.dtype is _F64 and q.shape == (6,) and math.isfinite(sum(q.tolist())):
+        if type(q) is _NDARRAY and q.dtype is _F64 and q.shape == (6,) and _isfinite(sum(q.tolist())):
             qv: Array = q
         else:
             qv = self.check_q(q)
@@ -333,10 +321,17 @@ class UR5eModel:
         mass = _crba(model, data, qv)
         jac = _frame_jacobian(model, data, qv, self.tcp_frame, _WORLD_AXES)
         _cholesky_decompose(model, data)
-        # ndarray.dot is np.dot without the __array_function__ dispatch
-        mobility = jac.dot(_cholesky_minv(model, data)).dot(jac.T)
-        pose = self._tcp_pose.homogeneous  # a copy: .rotation / .translation would view the Data
-        return RobotState._of(qv, pose, jac, mass, mobility, self.near_singular_manipulability)
+        # The RobotState is filled here, not by its frozen dataclass __init__ (~0.4 us a field): the
+        # per-pose path of the scans and the twin. What its cached properties add later goes in the same dict.
+        st = _new(RobotState)
+        d = st.__dict__
+        d["q"] = qv
+        d["tcp_pose"] = self._tcp_pose.homogeneous  # a copy: .rotation / .translation would view the Data
+        d["jacobian"] = jac
+        d["mass_matrix"] = mass
+        d["mobility"] = jac.dot(_cholesky_minv(model, data)).dot(jac.T)  # ndarray.dot: no __array_function__
+        d["near_singular_manipulability"] = self.near_singular_manipulability
+        return st
 
     def mobility(self, q: ArrayLike) -> Array:
         """Lambda_r^-1 = J M^-1 J^T at the TCP (eq 8), symmetric positive semi-definite 6x6."""
