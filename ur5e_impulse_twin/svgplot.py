@@ -89,7 +89,14 @@ class _Legend:
 
 @dataclass
 class Axes:
-    """One panel: a pixel box of its figure, data limits, what is drawn in it, and its labels."""
+    """One panel: a pixel box of its figure, data limits, what is drawn in it, and its labels.
+
+    ``left``/``top``/``width``/``height``: the plotting area in the figure's pixels;
+    ``xscale``/``yscale``: "linear" or "log"; ``xlim``/``ylim``: fixed data limits (else the
+    data's, with 5 % room); ``xticks``: (positions, labels, rotation in degrees) instead of
+    round numbers; ``grid``: "both", "x", "y" or "" ; ``legend_loc``: None (no legend),
+    "best" (the spot covering the fewest drawn points) or "upper|lower left|center|right".
+    """
 
     left: float
     top: float
@@ -265,8 +272,13 @@ class Axes:
     def _limits(self, axis: int) -> tuple[float, float]:
         fixed = self.xlim if axis == 0 else self.ylim
         log = (self.xscale if axis == 0 else self.yscale) == "log"
-        if fixed is not None:
-            return fixed
+        if (
+            fixed is not None
+            and math.isfinite(fixed[1] - fixed[0])
+            and fixed[1] > fixed[0]
+            and (fixed[0] > 0 or not log)
+        ):
+            return fixed  # (limits that cannot be drawn, as a span of one value or <= 0 on a log axis, give the data's)
         values = np.concatenate(self._xs if axis == 0 else self._ys) if self._xs else np.zeros(0)
         if axis == 0:
             values = np.concatenate([values, np.asarray(self._span_x, dtype=float)])

@@ -92,6 +92,15 @@ def test_best_legend_avoids_the_data() -> None:
     assert bx < 200 and by < 150  # upper left: empty above the diagonal
 
 
+def test_limits_that_cannot_be_drawn_give_the_data_limits() -> None:
+    fig = Figure(300, 300)
+    ax = fig.add_axes(0, 0, 300, 300, xlim=(2.0, 2.0), ylim=(0.0, 10.0), yscale="log")
+    ax.plot([1.0, 3.0], [1.0, 100.0], color="#00ff00")
+    line = next(p for p in parse(fig).iter(f"{SVG}path") if p.attrib.get("stroke") == "#00ff00")
+    (x0, y0), (x1, y1) = points_of(line)
+    assert 0 < x0 < x1 < 300 and 300 > y0 > y1 > 0  # both points inside, the second up and to the right
+
+
 def test_unknown_marker_and_setting_are_refused() -> None:
     fig = Figure(100, 100)
     with pytest.raises(TypeError, match="no setting 'colour'"):
