@@ -87,10 +87,18 @@ def _figure(data: Mapping[str, Any], path: Path) -> Path:
         rec.vline(converged, color="#999", dash="2 3", label=f"within 2 % from run {converged}")
     rec.xlabel, rec.ylabel, rec.title = "run", "recommended feed [mm/s]", "the twin's recommendation after each run"
     est = [r for r in rows if isinstance(r.get("effective_mass"), float)]
-    mass.markers([r["run"] for r in est], [r["effective_mass"] for r in est], marker="^", color=BLUE, label="twin M*")
+    # larger than the truth's cross on it, so both show where they agree
+    mass.markers(
+        [r["run"] for r in est], [r["effective_mass"] for r in est], marker="^", size=11, color=BLUE, label="twin M*"
+    )
     known = [r for r in est if isinstance(r.get("truth_effective_mass"), float)]
     mass.markers(
-        [r["run"] for r in known], [r["truth_effective_mass"] for r in known], marker="x", color="#000", label="truth"
+        [r["run"] for r in known],
+        [r["truth_effective_mass"] for r in known],
+        marker="x",
+        size=6,
+        color="#000",
+        label="truth",
     )
     mass.xlabel, mass.ylabel, mass.title = "run", "M* [kg]", "effective mass per run"
     last = max([*runs, 1])
