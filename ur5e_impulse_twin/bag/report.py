@@ -49,16 +49,9 @@ def _trends_figure(task: str, groups: list[Group], path: Path) -> Path:
                 if est is None:
                     continue
                 marker = "o" if r.facts.get("robot") == "rigid" else "^"
-                # the estimate's marker larger than the truth's cross on it, so both show where they agree
-                size = 10.0
-                ax.errorbar(
-                    [est.feed_rate * 1000],
-                    [getattr(est, key)],
-                    [getattr(est, std)],
-                    marker=marker,
-                    size=size,
-                    color=color,
-                )
+                # the estimate's marker (10 px) larger than the truth's cross on it, so both show where they agree
+                feed, value, error = est.feed_rate * 1000, getattr(est, key), getattr(est, std)
+                ax.errorbar([feed], [value], [error], marker=marker, size=10.0, color=color)
                 if r.truth is not None:
                     ax.markers([float(r.facts["feed_rate"]) * 1000], [r.truth[key]], marker="x", color="#000", size=6)
             if trend is not None:
