@@ -249,7 +249,9 @@ def add_analyze_parser(add_parser: AddParser) -> None:
     """The parser of ``analyze``."""
     p = add_parser("analyze", help="M*, I*, trends, optimal feed and validation from machining bags")
     p.add_argument("bags", nargs="+", metavar="BAG", help="rosbag2 bags of machining runs")
-    p.add_argument("--report", metavar="DIR", help="write PNGs and index.html into DIR")
+    p.add_argument(
+        "--report", metavar="DIR", help="write the report into DIR: index.html with the tables and its charts (SVG)"
+    )
     p.add_argument(
         "--noise-sweep",
         metavar="FILE",
