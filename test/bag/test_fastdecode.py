@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from ur5e_impulse_twin.bag import fastdecode
@@ -126,10 +126,18 @@ def test_real_bags_fall_back_cleanly(path: Path) -> None:
         for m in stream:
             messages.setdefault(m.topic, []).append(m.message)
     assert set(recs) == set(stream.topics)
+    raw: dict[str, list[tuple[int, bytes]]] = {}
+    with Reader(path) as reader:  # rosbags' own reading of the same bag, nothing deserialised
+        for connection, timestamp, data in reader.messages():
+            raw.setdefault(connection.topic, []).append((timestamp, bytes(data)))
     for topic, rec in recs.items():
-        if rec is None:  # messages of several lengths: never a fixed layout
+        if rec is None:  # messages of several lengths (rosbags reads them so): never a fixed layout
+            assert len({len(d) for _, d in raw[topic]}) > 1, topic
             continue
-        assert len(rec) == len(messages.get(topic, []))
+        assert len(rec) == len(messages.get(topic, [])) == len(raw.get(topic, []))
+        # the rows the chunk scan found are rosbags' serialised messages byte for byte, in its order
+        assert [int(t) for t in rec.log_time] == [t for t, _ in raw[topic]]
+        assert [row.tobytes() for row in rec.rows] == [d for _, d in raw[topic]]
         for msgtype, decode in (
             ("sensor_msgs/msg/JointState", fastdecode.decode_joint_state),
             ("geometry_msgs/msg/WrenchStamped", fastdecode.decode_wrench),
