@@ -1,6 +1,6 @@
 """Small, fast SVG charts for the analysis report: lines, markers, error bars, shaded spans, log axes.
 
-The report draws ~14 two-dimensional charts of a few thousand points; matplotlib spent ~1.3 s
+The report draws a dozen two-dimensional charts of a few thousand points; matplotlib spent ~1.3 s
 of Python on their artists, ticks and text layout, four times the analysis itself. These charts
 are written as SVG text directly (a few ms each), vector figures a browser shows sharp at any
 zoom. Coordinates are pixels of the SVG's own viewport; data are mapped per axes (linear or
