@@ -529,11 +529,12 @@ def _markers(px: Array, py: Array, marker: str, size: float, color: str, fill: b
         )
         paint = f'fill="{color}"' if fill else f'fill="none" stroke="{color}" stroke-width="1.4"'
         return f'<path d="{d}" {paint}/>'
-    if marker == "s":  # hollow
+    if marker == "s":
         d = "".join(
             f"M{_num(a - r)} {_num(b - r)}h{_num(size)}v{_num(size)}h{_num(-size)}z" for a, b in zip(x, y, strict=True)
         )
-        return f'<path d="{d}" fill="none" stroke="{color}" stroke-width="1.4"/>'
+        paint = f'fill="{color}"' if fill else f'fill="none" stroke="{color}" stroke-width="1.4"'
+        return f'<path d="{d}" {paint}/>'
     d = "".join(
         f"M{_num(a - r)} {_num(b)}a{_num(r)} {_num(r)} 0 1 0 {_num(size)} 0a{_num(r)} {_num(r)} 0 1 0 {_num(-size)} 0"
         for a, b in zip(x, y, strict=True)

@@ -101,6 +101,18 @@ def test_limits_that_cannot_be_drawn_give_the_data_limits() -> None:
     assert 0 < x0 < x1 < 300 and 300 > y0 > y1 > 0  # both points inside, the second up and to the right
 
 
+@pytest.mark.parametrize("marker", ["s", "^"])
+def test_filled_and_hollow_markers_are_painted_so(marker: str) -> None:
+    fig = Figure(200, 200)
+    ax = fig.add_axes(0, 0, 200, 200, xlim=(0.0, 1.0), ylim=(0.0, 1.0))
+    ax.markers([0.5], [0.5], marker=marker, color="#aa0000", fill=True)
+    ax.markers([0.5], [0.5], marker=marker, color="#00aa00", fill=False)
+    paths = list(parse(fig).iter(f"{SVG}path"))
+    filled = next(p for p in paths if p.attrib.get("fill") == "#aa0000")
+    hollow = next(p for p in paths if p.attrib.get("stroke") == "#00aa00")
+    assert "stroke" not in filled.attrib and hollow.attrib["fill"] == "none"
+
+
 def test_unknown_marker_and_setting_are_refused() -> None:
     fig = Figure(100, 100)
     with pytest.raises(TypeError, match="no setting 'colour'"):
