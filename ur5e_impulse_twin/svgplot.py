@@ -5,12 +5,12 @@ of Python on their artists, ticks and text layout, four times the analysis itsel
 are written as SVG text directly (a few ms each), vector figures a browser shows sharp at any
 zoom. Coordinates are pixels of the SVG's own viewport; data are mapped per axes (linear or
 log10), non-finite values (and values <= 0 on a log axis) are left out, not drawn as zero.
-matplotlib stays the library of the other figures (3-D ellipsoids, workspace maps, colour maps).
+Round ticks and the paths of lines, bars and markers are in ``svgmarks``. matplotlib stays the
+library of the other figures (3-D ellipsoids, workspace maps, colour maps).
 """
 
 from __future__ import annotations
 
-import html
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -18,11 +18,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .core.errors import OutputError
+from .svgmarks import (
+    Array,
+    bars_path,
+    dash_attribute,
+    esc,
+    line_path,
+    log_ticks,
+    markers_path,
+    nice_ticks,
+    num,
+    tick_label,
+)
 
-Array = NDArray[np.float64]
 Mapper = Callable[[Array], Array]
 """Data values to pixel coordinates along one axis."""
 Draw = Callable[[Mapper, Mapper], str]
@@ -37,44 +48,6 @@ VIRIDIS = ("#471164", "#3e4a89", "#2c728e", "#20928c", "#28ae80", "#5ec962", "#a
 
 FONT = "DejaVu Sans, Helvetica, Arial, sans-serif"
 _CHAR_WIDTH = 0.56  # mean glyph width / font size of the sans fonts above, for legend boxes and margins
-
-
-def _num(v: float) -> str:
-    return f"{v:.1f}".rstrip("0").rstrip(".") if abs(v) < 1e6 else f"{v:.0f}"
-
-
-def _esc(text: str) -> str:
-    return html.escape(text, quote=True)
-
-
-def nice_ticks(lo: float, hi: float, target: int = 6) -> list[float]:
-    """Round tick values (1, 2, 2.5, 5 x 10^k steps) inside [lo, hi], at most ``target`` intervals apart."""
-    if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
-        return [lo] if math.isfinite(lo) else []
-    raw = (hi - lo) / max(target, 1)
-    mag = 10.0 ** math.floor(math.log10(raw))
-    step = next(m * mag for m in (1.0, 2.0, 2.5, 5.0, 10.0) if m * mag >= raw)
-    first = math.ceil(lo / step - 1e-9)
-    last = math.floor(hi / step + 1e-9)
-    return [k * step for k in range(first, last + 1)]
-
-
-def log_ticks(lo: float, hi: float) -> list[float]:
-    """Decades inside [lo, hi] (both > 0); 2 and 5 times them as well when fewer than three decades show."""
-    if not (lo > 0.0 and hi > lo and math.isfinite(hi)):
-        return []
-    a, b = math.floor(math.log10(lo)), math.ceil(math.log10(hi))
-    mult = (1.0,) if b - a > 3 else (1.0, 2.0, 5.0)
-    ticks = [m * 10.0**k for k in range(a, b + 1) for m in mult]
-    inside = [t for t in ticks if lo * (1 - 1e-9) <= t <= hi * (1 + 1e-9)]
-    return inside if len(inside) >= 2 else nice_ticks(lo, hi)
-
-
-def tick_label(v: float) -> str:
-    """A tick value as people write it: 0.25, 1200, 1e-05; no float noise (0.30000000000000004)."""
-    if v == 0.0:
-        return "0"
-    return f"{v:.6g}".replace("e-0", "e-").replace("e+0", "e+")
 
 
 @dataclass
@@ -146,7 +119,7 @@ class Axes:
         """A line through the points (broken where a value is missing)."""
         xa, ya = self._data(x, y)
         self._lines.append((xa, ya))
-        self._items.append((2, lambda px, py: _line(px(xa), py(ya), color, width, dash)))
+        self._items.append((2, lambda px, py: line_path(px(xa), py(ya), color, width, dash)))
         if label:
             self._legend.append(_Legend(label, color, line=True, dash=dash))
 
@@ -169,7 +142,7 @@ class Axes:
         if marker not in "os^x.":
             raise ValueError(f"unknown marker {marker!r}")
         xa, ya = self._data(x, y)
-        self._items.append((z, lambda px, py: _markers(px(xa), py(ya), marker, size, color, fill)))
+        self._items.append((z, lambda px, py: markers_path(px(xa), py(ya), marker, size, color, fill)))
         if label:
             self._legend.append(_Legend(label, color, marker=marker, fill=fill))
 
@@ -180,9 +153,9 @@ class Axes:
         xa = np.asarray(x, dtype=float).reshape(-1)
         ya = np.asarray(y, dtype=float).reshape(-1)
         ea = np.abs(np.broadcast_to(np.asarray(yerr, dtype=float), ya.shape))
-        self._data(np.concatenate([xa, xa]), np.concatenate([ya - ea, ya + ea]))
         lo, hi = ya - ea, ya + ea
-        self._items.append((2, lambda px, py: _bars(px(xa), py(lo), py(hi), color, 4.0, 1.2)))
+        self._data(np.concatenate([xa, xa]), np.concatenate([lo, hi]))
+        self._items.append((2, lambda px, py: bars_path(px(xa), py(lo), py(hi), color, 4.0, 1.2)))
         self.markers(xa, ya, marker=marker, size=size, color=color)
 
     def vsegments(self, x: ArrayLike, y0: ArrayLike, y1: ArrayLike, *, color: str = GREY, width: float = 1.0) -> None:
@@ -191,7 +164,7 @@ class Axes:
         a = np.asarray(y0, dtype=float).reshape(-1)
         b = np.asarray(y1, dtype=float).reshape(-1)
         self._data(np.concatenate([xa, xa]), np.concatenate([a, b]))
-        self._items.append((1, lambda px, py: _bars(px(xa), py(a), py(b), color, 0.0, width)))
+        self._items.append((1, lambda px, py: bars_path(px(xa), py(a), py(b), color, 0.0, width)))
 
     def vspan(self, x0: float, x1: float, *, color: str) -> None:
         """A shaded band over the whole height between x0 and x1."""
@@ -203,8 +176,8 @@ class Axes:
             if not (math.isfinite(xa) and math.isfinite(xb)):
                 return ""
             return (
-                f'<rect x="{_num(xa)}" y="{_num(self.top)}" width="{_num(max(xb - xa, 0.0))}" '
-                f'height="{_num(self.height)}" fill="{color}"/>'
+                f'<rect x="{num(xa)}" y="{num(self.top)}" width="{num(max(xb - xa, 0.0))}" '
+                f'height="{num(self.height)}" fill="{color}"/>'
             )
 
         self._items.append((0, draw))
@@ -220,9 +193,7 @@ class Axes:
     def hline(
         self, y: float, *, color: str = GREY, width: float = 1.0, dash: str | None = None, label: str = ""
     ) -> None:
-        """A horizontal line over the whole width (counted in the limits, so it shows)."""
-        self._ys.append(np.asarray([float(y)]))
-        self._xs.append(np.asarray([math.nan]))  # in the y limits only
+        """A horizontal line over the whole width (counted in the y limits, so it shows)."""
         self._rule(y, 1, color, width, dash)
         if label:
             self._legend.append(_Legend(label, color, line=True, dash=dash))
@@ -235,11 +206,11 @@ class Axes:
             p = float((px if axis == 0 else py)(value)[0])
             if not math.isfinite(p):
                 return ""
-            dash_attr = f' stroke-dasharray="{dash}"' if dash else ""
+            dash_attr = dash_attribute(dash)
             d = (
-                f"M{_num(p)} {_num(self.top)}v{_num(self.height)}"
+                f"M{num(p)} {num(self.top)}v{num(self.height)}"
                 if axis == 0
-                else f"M{_num(self.left)} {_num(p)}h{_num(self.width)}"
+                else f"M{num(self.left)} {num(p)}h{num(self.width)}"
             )
             return f'<path d="{d}" stroke="{color}" stroke-width="{width}"{dash_attr}/>'
 
@@ -253,9 +224,7 @@ class Axes:
             p, q = float(px(xa)[0]), float(py(ya)[0])
             if not (math.isfinite(p) and math.isfinite(q)):
                 return ""
-            return (
-                f'<text x="{_num(p + dx)}" y="{_num(q + dy)}" text-anchor="middle" font-size="{size}">{_esc(s)}</text>'
-            )
+            return f'<text x="{num(p + dx)}" y="{num(q + dy)}" text-anchor="middle" font-size="{size}">{esc(s)}</text>'
 
         self._items.append((4, draw))
 
@@ -279,9 +248,9 @@ class Axes:
             and (fixed[0] > 0 or not log)
         ):
             return fixed  # (limits that cannot be drawn, as a span of one value or <= 0 on a log axis, give the data's)
-        values = np.concatenate(self._xs if axis == 0 else self._ys) if self._xs else np.zeros(0)
-        if axis == 0:
-            values = np.concatenate([values, np.asarray(self._span_x, dtype=float)])
+        # what is drawn: the data, the shaded spans (x), the horizontal rules (y)
+        extra = self._span_x if axis == 0 else [at for at, along in self._rules if along == 1]
+        values = np.concatenate([*(self._xs if axis == 0 else self._ys), np.asarray(extra, dtype=float)])
         ok = values[np.isfinite(values) & (values > 0.0)] if log else values[np.isfinite(values)]
         if ok.size == 0:
             return (1.0, 10.0) if log else (0.0, 1.0)
@@ -298,17 +267,14 @@ class Axes:
         pad = 0.05 * (hi - lo)
         return lo - pad, hi + pad
 
-    def _mapper(self, axis: int) -> tuple[float, float, bool]:
-        lo, hi = self._limits(axis)
-        log = (self.xscale if axis == 0 else self.yscale) == "log"
-        return (math.log10(lo), math.log10(hi), True) if log else (lo, hi, False)
-
     # ------------------------------------------------------------------ drawing
 
     def svg(self) -> list[str]:
         """The panel's SVG elements."""
-        x0, x1, xlog = self._mapper(0)
-        y0, y1, ylog = self._mapper(1)
+        xlim, ylim = self._limits(0), self._limits(1)
+        xlog, ylog = self.xscale == "log", self.yscale == "log"
+        x0, x1 = (math.log10(xlim[0]), math.log10(xlim[1])) if xlog else xlim
+        y0, y1 = (math.log10(ylim[0]), math.log10(ylim[1])) if ylog else ylim
         sx = self.width / (x1 - x0)
         sy = self.height / (y1 - y0)
         left, top, bottom = self.left, self.top, self.top + self.height
@@ -322,18 +288,16 @@ class Axes:
                 return bottom - ((np.log10(v) if ylog else v) - y0) * sy
 
         out = [
-            f'<clipPath id="{self.clip_id}"><rect x="{_num(left)}" y="{_num(top)}" width="{_num(self.width)}" '
-            f'height="{_num(self.height)}"/></clipPath>'
+            f'<clipPath id="{self.clip_id}"><rect x="{num(left)}" y="{num(top)}" width="{num(self.width)}" '
+            f'height="{num(self.height)}"/></clipPath>'
         ]
-        xt = self.xticks[0] if self.xticks else (log_ticks if xlog else nice_ticks)(*self._limits(0))
-        yt = (log_ticks if ylog else nice_ticks)(*self._limits(1))
+        xt = self.xticks[0] if self.xticks else (log_ticks if xlog else nice_ticks)(*xlim)
+        yt = (log_ticks if ylog else nice_ticks)(*ylim)
         grid = []
         if self.grid in ("both", "x"):
-            grid += [f"M{_num(float(p))} {_num(top)}V{_num(bottom)}" for p in px(np.asarray(xt, dtype=float))]
+            grid += [f"M{num(float(p))} {num(top)}V{num(bottom)}" for p in px(np.asarray(xt, dtype=float))]
         if self.grid in ("both", "y"):
-            grid += [
-                f"M{_num(left)} {_num(float(p))}H{_num(left + self.width)}" for p in py(np.asarray(yt, dtype=float))
-            ]
+            grid += [f"M{num(left)} {num(float(p))}H{num(left + self.width)}" for p in py(np.asarray(yt, dtype=float))]
         items = sorted(self._items, key=lambda item: item[0])  # stable: in call order within a layer
         spans = [draw(px, py) for z, draw in items if z == 0]
         rest = [draw(px, py) for z, draw in items if z != 0]
@@ -344,28 +308,28 @@ class Axes:
         out.extend(rest)
         out.append("</g>")
         out.append(
-            f'<rect x="{_num(left)}" y="{_num(top)}" width="{_num(self.width)}" height="{_num(self.height)}" '
+            f'<rect x="{num(left)}" y="{num(top)}" width="{num(self.width)}" height="{num(self.height)}" '
             'fill="none" stroke="#333" stroke-width="1"/>'
         )
         out.extend(self._tick_marks(xt, yt, px, py))
         fs = self.font_size
         if self.title:
             out.append(
-                f'<text x="{_num(left + self.width / 2)}" y="{_num(top - 0.6 * fs)}" text-anchor="middle" '
-                f'font-size="{_num(fs * 1.05)}">{_esc(self.title)}</text>'
+                f'<text x="{num(left + self.width / 2)}" y="{num(top - 0.6 * fs)}" text-anchor="middle" '
+                f'font-size="{num(fs * 1.05)}">{esc(self.title)}</text>'
             )
         if self.xlabel:
             out.append(
-                f'<text x="{_num(left + self.width / 2)}" y="{_num(bottom + 2.6 * fs + self._xtick_drop())}" '
-                f'text-anchor="middle" font-size="{_num(fs)}">{_esc(self.xlabel)}</text>'
+                f'<text x="{num(left + self.width / 2)}" y="{num(bottom + 2.6 * fs + self._xtick_drop())}" '
+                f'text-anchor="middle" font-size="{num(fs)}">{esc(self.xlabel)}</text>'
             )
         if self.ylabel:
             w = max((len(tick_label(v)) for v in yt), default=1) * _CHAR_WIDTH * 0.9 * fs
             x = left - w - 1.2 * fs
             ymid = top + self.height / 2
             out.append(
-                f'<text transform="translate({_num(x)} {_num(ymid)}) rotate(-90)" text-anchor="middle" '
-                f'font-size="{_num(fs)}">{_esc(self.ylabel)}</text>'
+                f'<text transform="translate({num(x)} {num(ymid)}) rotate(-90)" text-anchor="middle" '
+                f'font-size="{num(fs)}">{esc(self.ylabel)}</text>'
             )
         if self._legend and self.legend_loc:
             out.extend(self._legend_box(*self._occupied(px, py)))
@@ -411,25 +375,24 @@ class Axes:
         ys = py(np.asarray(yt, dtype=float))
         labels = self.xticks[1] if self.xticks else [tick_label(v) for v in xt]
         rot = self.xticks[2] if self.xticks else 0.0
-        marks = "".join(f"M{_num(float(x))} {_num(bottom)}v4" for x in xs)
-        marks += "".join(f"M{_num(self.left)} {_num(float(y))}h-4" for y in ys)
+        marks = "".join(f"M{num(float(x))} {num(bottom)}v4" for x in xs)
+        marks += "".join(f"M{num(self.left)} {num(float(y))}h-4" for y in ys)
         out = [f'<path d="{marks}" stroke="#333" stroke-width="1"/>']
         for x, s in zip(xs, labels, strict=True):
             y = bottom + 5 + fs
             if rot:
                 out.append(
-                    f'<text transform="translate({_num(float(x))} {_num(y - fs * 0.3)}) rotate({-rot:g})" '
-                    f'text-anchor="end" font-size="{_num(fs)}">{_esc(s)}</text>'
+                    f'<text transform="translate({num(float(x))} {num(y - fs * 0.3)}) rotate({-rot:g})" '
+                    f'text-anchor="end" font-size="{num(fs)}">{esc(s)}</text>'
                 )
             else:
                 out.append(
-                    f'<text x="{_num(float(x))}" y="{_num(y)}" text-anchor="middle" '
-                    f'font-size="{_num(fs)}">{_esc(s)}</text>'
+                    f'<text x="{num(float(x))}" y="{num(y)}" text-anchor="middle" font-size="{num(fs)}">{esc(s)}</text>'
                 )
         for y, v in zip(ys, yt, strict=True):
             out.append(
-                f'<text x="{_num(self.left - 6)}" y="{_num(float(y) + 0.35 * fs)}" text-anchor="end" '
-                f'font-size="{_num(fs)}">{_esc(tick_label(v))}</text>'
+                f'<text x="{num(self.left - 6)}" y="{num(float(y) + 0.35 * fs)}" text-anchor="end" '
+                f'font-size="{num(fs)}">{esc(tick_label(v))}</text>'
             )
         return out
 
@@ -461,85 +424,18 @@ class Axes:
             loc = min(spots, key=lambda k: covered(spots[k]))  # first of the fewest: upper right before the rest
         x, y = spots[loc]
         out = [
-            f'<rect x="{_num(x)}" y="{_num(y)}" width="{_num(w)}" height="{_num(h)}" fill="#fff" fill-opacity="0.85" '
+            f'<rect x="{num(x)}" y="{num(y)}" width="{num(w)}" height="{num(h)}" fill="#fff" fill-opacity="0.85" '
             'stroke="#ccc" rx="3"/>'
         ]
         for k, e in enumerate(self._legend):
             cy = y + 3 + row * (k + 0.5)
             if e.line:
-                dash_attr = f' stroke-dasharray="{e.dash}"' if e.dash else ""
-                out.append(f'<path d="M{_num(x + 5)} {_num(cy)}h18" stroke="{e.color}" stroke-width="1.8"{dash_attr}/>')
+                dash_attr = dash_attribute(e.dash)
+                out.append(f'<path d="M{num(x + 5)} {num(cy)}h18" stroke="{e.color}" stroke-width="1.8"{dash_attr}/>')
             if e.marker:
-                out.append(_markers(np.asarray([x + 14]), np.asarray([cy]), e.marker, 6.0, e.color, e.fill))
-            out.append(
-                f'<text x="{_num(x + 27)}" y="{_num(cy + 0.35 * fs)}" font-size="{_num(fs)}">{_esc(e.label)}</text>'
-            )
+                out.append(markers_path(np.asarray([x + 14]), np.asarray([cy]), e.marker, 6.0, e.color, e.fill))
+            out.append(f'<text x="{num(x + 27)}" y="{num(cy + 0.35 * fs)}" font-size="{num(fs)}">{esc(e.label)}</text>')
         return out
-
-
-def _line(x: Array, y: Array, color: str, width: float, dash: str | None) -> str:
-    """A polyline through the pixel points, lifted where a point is missing (not finite)."""
-    parts = []
-    pen = False
-    for xi, yi in zip(x.tolist(), y.tolist(), strict=True):
-        good = math.isfinite(xi) and math.isfinite(yi)
-        if good:
-            parts.append(f"{'L' if pen else 'M'}{_num(xi)} {_num(yi)}")
-        pen = good
-    dash_attr = f' stroke-dasharray="{dash}"' if dash else ""
-    return (
-        f'<path d="{"".join(parts)}" stroke="{color}" stroke-width="{width}" fill="none" '
-        f'stroke-linejoin="round"{dash_attr}/>'
-    )
-
-
-def _bars(x: Array, lo: Array, hi: Array, color: str, cap: float, width: float) -> str:
-    """Vertical segments between pixel heights lo and hi at each x, with caps of half-width ``cap``."""
-    ok = np.isfinite(x) & np.isfinite(lo) & np.isfinite(hi)
-    d = []
-    for xi, a, b in zip(x[ok].tolist(), lo[ok].tolist(), hi[ok].tolist(), strict=True):
-        d.append(f"M{_num(xi)} {_num(a)}V{_num(b)}")
-        if cap:
-            d.append(f"M{_num(xi - cap)} {_num(a)}h{_num(2 * cap)}M{_num(xi - cap)} {_num(b)}h{_num(2 * cap)}")
-    return f'<path d="{"".join(d)}" stroke="{color}" stroke-width="{width}" fill="none"/>'
-
-
-def _markers(px: Array, py: Array, marker: str, size: float, color: str, fill: bool) -> str:
-    """One path drawing a marker at each pixel point (points not finite left out)."""
-    ok = np.isfinite(px) & np.isfinite(py)
-    x, y = px[ok].tolist(), py[ok].tolist()
-    if not x:
-        return ""
-    r = size / 2
-    if marker == "." or (marker == "o" and fill):
-        # a zero-length stroke with a round cap is a dot of the stroke's width
-        d = "".join(f"M{_num(a)} {_num(b)}h0" for a, b in zip(x, y, strict=True))
-        width = _num(size if marker == "o" else max(size, 1.5))
-        return f'<path d="{d}" stroke="{color}" stroke-width="{width}" stroke-linecap="round"/>'
-    if marker == "x":
-        d = "".join(
-            f"M{_num(a - r)} {_num(b - r)}l{_num(size)} {_num(size)}m{_num(-size)} 0l{_num(size)} {_num(-size)}"
-            for a, b in zip(x, y, strict=True)
-        )
-        return f'<path d="{d}" stroke="{color}" stroke-width="1.5" fill="none"/>'
-    if marker == "^":
-        d = "".join(
-            f"M{_num(a)} {_num(b - r * 1.15)}l{_num(r)} {_num(r * 1.75)}h{_num(-2 * r)}z"
-            for a, b in zip(x, y, strict=True)
-        )
-        paint = f'fill="{color}"' if fill else f'fill="none" stroke="{color}" stroke-width="1.4"'
-        return f'<path d="{d}" {paint}/>'
-    if marker == "s":
-        d = "".join(
-            f"M{_num(a - r)} {_num(b - r)}h{_num(size)}v{_num(size)}h{_num(-size)}z" for a, b in zip(x, y, strict=True)
-        )
-        paint = f'fill="{color}"' if fill else f'fill="none" stroke="{color}" stroke-width="1.4"'
-        return f'<path d="{d}" {paint}/>'
-    d = "".join(
-        f"M{_num(a - r)} {_num(b)}a{_num(r)} {_num(r)} 0 1 0 {_num(size)} 0a{_num(r)} {_num(r)} 0 1 0 {_num(-size)} 0"
-        for a, b in zip(x, y, strict=True)
-    )
-    return f'<path d="{d}" fill="none" stroke="{color}" stroke-width="1.6"/>'
 
 
 class Figure:
@@ -592,20 +488,20 @@ class Figure:
     def svg(self) -> str:
         """The whole SVG document."""
         parts = [
-            f'<svg xmlns="http://www.w3.org/2000/svg" width="{_num(self.width)}" height="{_num(self.height)}" '
-            f'viewBox="0 0 {_num(self.width)} {_num(self.height)}" font-family="{FONT}" fill="#222">',
-            f'<rect width="{_num(self.width)}" height="{_num(self.height)}" fill="#fff"/>',
+            f'<svg xmlns="http://www.w3.org/2000/svg" width="{num(self.width)}" height="{num(self.height)}" '
+            f'viewBox="0 0 {num(self.width)} {num(self.height)}" font-family="{FONT}" fill="#222">',
+            f'<rect width="{num(self.width)}" height="{num(self.height)}" fill="#fff"/>',
         ]
         if self.title:
             parts.append(
-                f'<text x="{_num(self.width / 2)}" y="{_num(1.6 * self.font_size)}" text-anchor="middle" '
-                f'font-size="{_num(1.15 * self.font_size)}">{_esc(self.title)}</text>'
+                f'<text x="{num(self.width / 2)}" y="{num(1.6 * self.font_size)}" text-anchor="middle" '
+                f'font-size="{num(1.15 * self.font_size)}">{esc(self.title)}</text>'
             )
         for x, y, s, size, rot in self.texts:
-            transform = f' transform="rotate({-rot:g} {_num(x)} {_num(y)})"' if rot else ""
+            transform = f' transform="rotate({-rot:g} {num(x)} {num(y)})"' if rot else ""
             parts.append(
-                f'<text x="{_num(x)}" y="{_num(y)}" text-anchor="middle" '
-                f'font-size="{_num(size)}"{transform}>{_esc(s)}</text>'
+                f'<text x="{num(x)}" y="{num(y)}" text-anchor="middle" '
+                f'font-size="{num(size)}"{transform}>{esc(s)}</text>'
             )
         for ax in self.axes:
             parts.extend(ax.svg())

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from ur5e_impulse_twin.core.errors import OutputError
-from ur5e_impulse_twin.svgplot import Figure, log_ticks, nice_ticks, tick_label
+from ur5e_impulse_twin.svgmarks import log_ticks, nice_ticks, tick_label
+from ur5e_impulse_twin.svgplot import Figure
 
 SVG = "{http://www.w3.org/2000/svg}"
 
