@@ -186,20 +186,18 @@ class Axes:
         self, x: float, *, color: str = GREY, width: float = 1.0, dash: str | None = None, label: str = ""
     ) -> None:
         """A vertical line over the whole height (not counted in the limits)."""
-        self._rule(x, 0, color, width, dash)
-        if label:
-            self._legend.append(_Legend(label, color, line=True, dash=dash))
+        self._rule(x, 0, color, width, dash, label)
 
     def hline(
         self, y: float, *, color: str = GREY, width: float = 1.0, dash: str | None = None, label: str = ""
     ) -> None:
         """A horizontal line over the whole width (counted in the y limits, so it shows)."""
-        self._rule(y, 1, color, width, dash)
+        self._rule(y, 1, color, width, dash, label)
+
+    def _rule(self, at: float, axis: int, color: str, width: float, dash: str | None, label: str) -> None:
+        value = np.asarray([float(at)])
         if label:
             self._legend.append(_Legend(label, color, line=True, dash=dash))
-
-    def _rule(self, at: float, axis: int, color: str, width: float, dash: str | None) -> None:
-        value = np.asarray([float(at)])
         self._rules.append((float(at), axis))
 
         def draw(px: Mapper, py: Mapper) -> str:
